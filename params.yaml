@@ -1,0 +1,87 @@
+# streetloc pipeline parameters. Every stage validates the whole file at start
+# (streetloc/params.py holds the schema, the allowed ranges and the defaults).
+
+world:                        # the procedural city (paper II-I)
+  seed: 0                     # another seed: another city with the same structure
+  streets: 4                  # ceil(n/2) streets along x, the rest along y
+  size_m: 100.0               # side of the square city (100 m x 100 m = 10,000 m²)
+  road_width_m: 9.0
+  sidewalk_width_m: 3.0
+  curb_height_m: 0.15
+  building_height_m: [6.0, 30.0]
+  buildings_per_100m: 9.0     # along each street-facing block edge
+  trees_per_100m: 7.0
+  furniture_per_100m: 8.0     # lamps, benches, bins
+  parked_cars_per_100m: 4.0   # per curb
+  roadway_obstacles_per_100m: 6.0
+  roadway_obstacle_lateral_m: [-1.0, 2.1]   # street frame, left of the centreline positive
+  texture_px: 128             # facade texture resolution
+
+robot:                        # 4-wheel skid-steer (paper II-G)
+  body_length_m: 0.8
+  body_width_m: 0.5
+  body_height_m: 0.2
+  body_mass_kg: 20.0
+  wheel_radius_m: 0.15
+  wheel_width_m: 0.1
+  wheel_mass_kg: 1.5
+  wheel_friction: 1.0
+  motor_force_nm: 60.0
+
+lidar:                        # 360° multi-beam, VLP-16-like
+  beams: 16
+  elevation_deg: [-15.0, 15.0]
+  azimuth_steps: 360
+  min_range_m: 0.1
+  max_range_m: 30.0
+  rate_hz: 10.0               # also the controller's rate
+  mount_height_m: 0.3         # above the body's top
+  num_threads: 1              # rayTestBatch threads per worker process
+
+camera:                       # Kinect-like RGB-D at the front
+  width_px: 224
+  height_px: 224
+  hfov_deg: 57.0
+  near_m: 0.05
+  far_m: 80.0
+  depth_min_m: 0.4
+  depth_max_m: 40.0
+  mount_height_m: 0.15        # above the body's top
+  shadows: true
+
+controller:                   # Braitenberg 3b + street-line following (paper II-H)
+  cruise_speed_mps: 1.5
+  threshold_m: 1.0            # returns farther than this are ignored (paper: 1 m)
+  avoid_gain: 3.0
+  brake_gain: 0.6
+  line_gain_lateral: 0.8
+  line_gain_heading: 2.0
+  max_turn_rate_rps: 1.5
+  control_azimuth_steps: 120
+  track_slip_factor: 1.5
+
+drives:                       # the recorded drives (paper II-J)
+  map:
+    condition: clear          # clear | rain | fog | dusk | night
+    spacing_m: 0.5            # a frame every spacing_m metres along the street
+    phase: 0.0                # stations at (k + phase) * spacing_m
+    lateral_offset_m: 0.0     # the drive's line, left of the centreline positive
+    speed_scale: 1.0
+    direction: forward        # forward | reverse | alternate (even streets reversed)
+    start_margin_m: 1.0
+    seed: 0                   # sensor-noise seed
+  query:
+    condition: clear
+    spacing_m: 0.5
+    phase: 0.5                # half a spacing between the map's frames
+    lateral_offset_m: 1.0     # 1 m beside the map drive's line
+    speed_scale: 0.9
+    direction: alternate
+    start_margin_m: 1.5
+    seed: 1
+
+sim:
+  timestep_s: 0.008333333333333333   # 1/120 s
+  solver_iterations: 10
+  workers: 2                  # processes, one pybullet client each
+  max_time_per_street_s: 400.0

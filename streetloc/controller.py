@@ -1,0 +1,77 @@
+"""Braitenberg 3b obstacle avoidance blended with street-line following (paper II-H, Fig. 3).
+
+Avoidance: LiDAR returns farther than ``threshold_m`` are ignored; each
+remaining return gives the stimulus ``a = 1 − r/threshold``. Stimuli of the
+front half are weighted by ``cos(azimuth)`` (straight ahead counts most,
+alongside not at all) and summed, as an integral over azimuth in radians,
+for the left side (azimuth > 0) and the right side (azimuth < 0). The turn
+rate is ``−avoid_gain·(L − R)``: away from the stronger side; the speed drops
+with the nearest stimulus straight ahead.
+
+Line following: a heading reference ``−atan(k_e·e)`` towards the drive's line
+(``e`` the lateral error, left of travel positive), tracked with gain
+``k_h``. While avoidance is active, line following is faded out in proportion
+to the stimulus so that it cannot push the robot back into the obstacle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from streetloc.params import ControllerParams
+
+
+@dataclass(frozen=True)
+class Command:
+    speed: float  # m/s
+    turn_rate: float  # rad/s, counter-clockwise positive
+    left: float  # summed stimulus, left side
+    right: float  # summed stimulus, right side
+
+    @property
+    def avoiding(self) -> bool:
+        return self.left + self.right > 0.0
+
+
+def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: float
+                        ) -> tuple[float, float, float]:
+    """(left, right, front) stimuli from per-azimuth nearest ranges (inf = no return)."""
+    a = np.clip(1.0 - ranges / threshold, 0.0, 1.0)
+    az = np.angle(np.exp(1j * azimuth_rad))  # wrap to (-π, π]
+    w = np.where(np.abs(az) <= math.pi / 2, np.cos(az), 0.0)
+    d_az = 2 * math.pi / len(azimuth_rad)
+    left = float(np.sum((w * a)[az > 0]) * d_az)
+    right = float(np.sum((w * a)[az < 0]) * d_az)
+    front = float(np.max(a[np.abs(az) < math.radians(30)], initial=0.0))
+    return left, right, front
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def drive_command(ranges: np.ndarray, azimuth_rad: np.ndarray, lateral_error: float,
+                  heading_error: float, speed: float, c: ControllerParams) -> Command:
+    """The wheel command for one control tick.
+
+    ``lateral_error``: distance left of the drive line (travel frame);
+    ``heading_error``: robot yaw minus the travel heading.
+    """
+    left, right, front = braitenberg_stimuli(ranges, azimuth_rad, c.threshold_m)
+    avoid = -c.avoid_gain * (left - right)
+    heading_ref = -math.atan(c.line_gain_lateral * lateral_error)
+    follow = -c.line_gain_heading * wrap_angle(heading_error - heading_ref)
+    fade = min(1.0, 4.0 * (left + right))
+    turn = float(np.clip(avoid + (1.0 - fade) * follow, -c.max_turn_rate_rps, c.max_turn_rate_rps))
+    v = speed * (1.0 - c.brake_gain * front)
+    return Command(v, turn, left, right)
+
+
+def wheel_speeds(cmd: Command, track: float, wheel_radius: float, slip_factor: float
+                 ) -> tuple[float, float]:
+    """Skid-steer (v, ω) → left and right wheel angular speeds (rad/s)."""
+    half = track * slip_factor / 2
+    return (cmd.speed - cmd.turn_rate * half) / wheel_radius, (cmd.speed + cmd.turn_rate * half) / wheel_radius

@@ -1,0 +1,215 @@
+"""One street driven end to end in its own pybullet client, recording frames.
+
+The robot starts ``start_margin_m`` from the street's start (or end, when it
+drives the street in reverse), on the drive's line (``lateral_offset_m`` from
+the centreline, in the street's frame, so the offset is the same whichever
+way it drives). Physics runs at ``sim.timestep_s``; the controller reads the
+LiDAR at its rate, ``lidar.rate_hz``. A frame (full LiDAR scan, RGB, depth,
+pose) is recorded each time the robot passes the next station of the
+``spacing_m`` grid along the street, shifted by ``phase`` spacings.
+
+A street is one deterministic unit of work: a fresh client, the world built
+from params, a noise generator seeded from (drive seed, street), so streets
+can run in any process in any order and give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from streetloc.conditions import CONDITIONS, apply_camera_condition, apply_lidar_condition, sky_image
+from streetloc.controller import drive_command, wheel_speeds, wrap_angle
+from streetloc.io import write_depth_png, write_pcd, write_rgb_png
+from streetloc.params import DriveParams, Params
+from streetloc.robot import Robot
+from streetloc.sensors import Camera, Lidar, beam_directions
+from streetloc.world import Street, build_city, generate_city
+
+
+@dataclass
+class SimContext:
+    """A pybullet client holding the city and the robot, with its sensors."""
+
+    client: int
+    params: Params
+    streets: list[Street]
+    bodies: dict[str, list[int]]
+    robot: Robot
+    lidar: Lidar
+    camera: Camera
+    static_ids: frozenset[int]
+
+    @classmethod
+    def create(cls, params: Params, workdir: Path) -> SimContext:
+        import pybullet as pb
+
+        client = pb.connect(pb.DIRECT)
+        pb.setGravity(0, 0, -9.81, physicsClientId=client)
+        pb.setPhysicsEngineParameter(fixedTimeStep=params.sim.timestep_s, deterministicOverlappingPairs=1,
+                                     numSolverIterations=params.sim.solver_iterations,
+                                     physicsClientId=client)
+        layout = generate_city(params.world)
+        bodies = build_city(client, layout, workdir / "textures")
+        robot = Robot(client, params.robot, params.lidar, params.camera, workdir)
+        return cls(client, params, layout.streets, bodies, robot, Lidar(params.lidar),
+                   Camera(params.camera), frozenset(bodies["ground"]))
+
+    def close(self) -> None:
+        import pybullet as pb
+
+        pb.disconnect(physicsClientId=self.client)
+
+
+@dataclass
+class StreetResult:
+    drive: str
+    street: int
+    frames: list[dict] = field(default_factory=list)
+    metres: float = 0.0
+    s_covered: tuple[float, float] = (0.0, 0.0)
+    duration_s: float = 0.0
+    collisions: int = 0
+    avoidance_activations: int = 0
+    wall_s: float = 0.0  # logs and benchmarks only, never written to outputs
+    sensor_wall_s: float = 0.0
+
+
+def street_direction(drive: DriveParams, street_index: int) -> int:
+    """+1 to drive in increasing s, -1 in reverse; 'alternate' reverses even streets."""
+    if drive.direction == "reverse" or (drive.direction == "alternate" and street_index % 2 == 0):
+        return -1
+    return 1
+
+
+def stations(length: float, margin: float, spacing: float, phase: float, sign: int) -> np.ndarray:
+    """Arc lengths where frames are recorded, in driving order."""
+    k0 = math.ceil(margin / spacing - phase)
+    s = (np.arange(k0, math.floor((length - margin) / spacing - phase) + 1) + phase) * spacing
+    s = s[(s >= margin) & (s <= length - margin)]
+    return s if sign > 0 else s[::-1]
+
+
+def record_frame(ctx: SimContext, rng: np.random.Generator, cond_name: str, out: Path, index: int
+                 ) -> float:
+    """Scan, render, perturb by the condition and write one frame; returns sensor seconds."""
+    cond = CONDITIONS[cond_name]
+    lidar_origin, rot = ctx.robot.sensor_pose(ctx.robot.geometry.lidar_offset)
+    cam_eye, _ = ctx.robot.sensor_pose(ctx.robot.geometry.camera_offset)
+    t0 = time.perf_counter()
+    scan = ctx.lidar.scan(ctx.client, lidar_origin, rot)
+    frame = ctx.camera.render(ctx.client, cam_eye, rot, cond)
+    sensor_s = time.perf_counter() - t0
+    ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, ctx.params.lidar.min_range_m, cond, rng)
+    points = (scan.directions * ranges[..., None])[valid]
+    sky = sky_image(cond, frame.ray_elevation)
+    rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, sky, cond, rng)
+    c = ctx.params.camera
+    depth = np.where((depth >= c.depth_min_m) & (depth <= c.depth_max_m), depth, 0.0)
+    name = f"{index:05d}"
+    write_rgb_png(out / "rgb" / f"{name}.png", rgb)
+    write_depth_png(out / "depth" / f"{name}.png", depth)
+    write_pcd(out / "lidar" / f"{name}.pcd", points)
+    return sensor_s
+
+
+def drive_street(params: Params, drive_name: str, street_index: int, out: Path) -> StreetResult:
+    """Drive one street and write its frames under ``out`` (rgb/, depth/, lidar/)."""
+    import pybullet as pb
+
+    t_start = time.perf_counter()
+    drive: DriveParams = getattr(params.drives, drive_name)
+    for sub in ("rgb", "depth", "lidar"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="streetloc-sim-") as work:
+        ctx = SimContext.create(params, Path(work))
+        try:
+            result = _run(ctx, drive, drive_name, street_index, out, pb)
+        finally:
+            ctx.close()
+    result.wall_s = time.perf_counter() - t_start
+    return result
+
+
+def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int, out: Path,
+         pb) -> StreetResult:
+    p, c = ctx.params, ctx.params.controller
+    street = ctx.streets[street_index - 1]
+    sign = street_direction(drive, street_index)
+    rng = np.random.default_rng([drive.seed, street_index, 7])
+    cond = CONDITIONS[drive.condition]
+    targets = stations(street.length, drive.start_margin_m, drive.spacing_m, drive.phase, sign)
+    s_start = drive.start_margin_m if sign > 0 else street.length - drive.start_margin_m
+    s_end = street.length - drive.start_margin_m if sign > 0 else drive.start_margin_m
+    travel_heading = street.heading + (0.0 if sign > 0 else math.pi)
+    (x0, y0), = street.to_world([s_start], [drive.lateral_offset_m])
+    ctx.robot.place(float(x0), float(y0), travel_heading)
+
+    elevations = ctx.lidar.elevations
+    control_az = np.arange(c.control_azimuth_steps) * 2 * math.pi / c.control_azimuth_steps
+    control_dirs = beam_directions(elevations[elevations <= 0.0], np.degrees(control_az))
+    steps_per_tick = max(1, round(1.0 / (p.lidar.rate_hz * p.sim.timestep_s)))
+    speed = c.cruise_speed_mps * drive.speed_scale
+    g = ctx.robot.geometry
+
+    res = StreetResult(drive_name, street_index)
+    next_target, s_prev = 0, s_start
+    s_lo = s_hi = s_start
+    touching: set[int] = set()
+    was_avoiding, last_progress_t, best_progress = False, 0.0, 0.0
+    prev_xy = np.array([x0, y0])
+    max_steps = int(p.sim.max_time_per_street_s / p.sim.timestep_s)
+    for step in range(max_steps):
+        if step % steps_per_tick == 0:
+            origin, rot = ctx.robot.sensor_pose(g.lidar_offset)
+            scan = ctx.lidar.scan(ctx.client, origin, rot, max_range=c.threshold_m + 0.05,
+                                  directions=control_dirs)
+            ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, p.lidar.min_range_m, cond, rng)
+            nearest = np.where(valid, ranges, np.inf).min(axis=0)
+            pos, quat = ctx.robot.pose()
+            yaw = pb.getEulerFromQuaternion(quat)[2]
+            _, e = street.to_street(pos[:2])
+            cmd = drive_command(nearest, control_az, sign * (e - drive.lateral_offset_m),
+                                wrap_angle(yaw - travel_heading), speed, c)
+            ctx.robot.set_wheel_speeds(*wheel_speeds(cmd, g.track, g.wheel_radius, c.track_slip_factor))
+            if cmd.avoiding and not was_avoiding:
+                res.avoidance_activations += 1
+            was_avoiding = cmd.avoiding
+        pb.stepSimulation(physicsClientId=ctx.client)
+        t = (step + 1) * p.sim.timestep_s
+        pos, quat = ctx.robot.pose()
+        s_now, e_now = street.to_street(pos[:2])
+        res.metres += float(np.linalg.norm(pos[:2] - prev_xy))
+        prev_xy = pos[:2].copy()
+        s_lo, s_hi = min(s_lo, s_now), max(s_hi, s_now)
+        contacts = {cp[2] for cp in pb.getContactPoints(bodyA=ctx.robot.body, physicsClientId=ctx.client)}
+        contacts -= ctx.static_ids
+        res.collisions += len(contacts - touching)
+        touching = contacts
+        while next_target < len(targets) and sign * (s_now - targets[next_target]) >= 0.0 > sign * (
+                s_prev - targets[next_target]):
+            index = len(res.frames)
+            res.sensor_wall_s += record_frame(ctx, rng, drive.condition, out, index)
+            roll, pitch, yaw = pb.getEulerFromQuaternion(quat)
+            res.frames.append({
+                "local": index, "time_s": t, "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),
+                "roll": roll, "pitch": pitch, "yaw": yaw,
+                "qx": float(quat[0]), "qy": float(quat[1]), "qz": float(quat[2]), "qw": float(quat[3]),
+                "street": street_index, "street_name": street.name, "s_m": float(s_now),
+                "lateral_m": float(e_now), "condition": drive.condition, "avoiding": int(was_avoiding),
+            })
+            next_target += 1
+        progress = sign * (s_now - s_start)
+        if progress > best_progress + 0.05:
+            best_progress, last_progress_t = progress, t
+        s_prev = s_now
+        if sign * (s_now - s_end) >= 0.0 or t - last_progress_t > 15.0:
+            break
+    res.duration_s = t
+    res.s_covered = (float(s_lo), float(s_hi))
+    return res

@@ -1,0 +1,107 @@
+"""Atomic outputs and the file formats other tools open.
+
+Everything a stage writes goes to a temporary sibling first and is renamed
+into place when complete, so an interrupted stage never leaves a
+half-written artifact that looks valid.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary directory that replaces ``path`` on success only."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            old = path.with_name(f".{path.name}.old-{os.getpid()}")
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def to_json(data: Any) -> str:
+    return json.dumps(data, indent=2, sort_keys=False) + "\n"
+
+
+def write_rgb_png(path: Path, rgb: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"{path}: cannot write PNG")
+
+
+def write_depth_png(path: Path, depth_m: np.ndarray) -> None:
+    """16-bit PNG in millimetres, 0 = no reading (the TUM RGB-D convention)."""
+    mm = np.clip(np.rint(depth_m * 1000.0), 0, 65535).astype(np.uint16)
+    if not cv2.imwrite(str(path), mm):
+        raise OSError(f"{path}: cannot write PNG")
+
+
+def read_depth_png(path: Path) -> np.ndarray:
+    mm = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if mm is None or mm.dtype != np.uint16 or mm.ndim != 2:
+        raise ValueError(f"{path}: not a 16-bit single-channel depth PNG")
+    return mm.astype(np.float64) / 1000.0
+
+
+def write_pcd(path: Path, points: np.ndarray) -> None:
+    """Binary PCD (x, y, z) through Open3D."""
+    import open3d as o3d
+
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+    if not o3d.io.write_point_cloud(str(path), pcd, write_ascii=False, compressed=False):
+        raise OSError(f"{path}: cannot write PCD")
+
+
+def read_pcd(path: Path) -> np.ndarray:
+    import open3d as o3d
+
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{path}: point cloud file is missing")
+    pts = np.asarray(o3d.io.read_point_cloud(str(path)).points)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"{path}: not a readable point cloud")
+    return pts
+
+
+def tum_lines(times: np.ndarray, xyz: np.ndarray, quat_xyzw: np.ndarray) -> str:
+    """TUM trajectory text: ``timestamp tx ty tz qx qy qz qw`` per line."""
+    rows = np.column_stack([times, xyz, quat_xyzw])
+    return "".join(" ".join(f"{v:.6f}" for v in row) + "\n" for row in rows)

@@ -1,0 +1,153 @@
+"""The robot's sensors: a multi-beam LiDAR (ray casts) and an RGB-D camera (renders).
+
+LiDAR: one ``rayTestBatch`` call per scan (beams × azimuths ≤ 16383 rays,
+since pybullet returns nothing for a batch of exactly 16384). A scan is taken
+at one instant (no motion distortion). Points are in the sensor frame: x
+forward, y left, z up, fixed to the robot body.
+
+Camera: TinyRenderer, with the light passed on every call (TinyRenderer
+keeps light settings between calls otherwise). Depth is the optical-axis
+distance recovered from the depth buffer, ``z = far·near / (far − (far −
+near)·b)``; pixels with ``b = 1`` hit nothing (sky).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from streetloc.conditions import Condition, light_direction
+from streetloc.params import CameraParams, LidarParams
+
+
+def beam_directions(elevation_deg: np.ndarray, azimuth_deg: np.ndarray) -> np.ndarray:
+    """Unit ray directions (n_el, n_az, 3) in the sensor frame."""
+    el = np.radians(np.asarray(elevation_deg, dtype=float))[:, None]
+    az = np.radians(np.asarray(azimuth_deg, dtype=float))[None, :]
+    return np.stack(np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
+                                        np.sin(el)), axis=-1)
+
+
+def cast_rays(client: int, origins: np.ndarray, ends: np.ndarray, num_threads: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Cast rays (n, 3) → (hit fraction (n,), hit body id (n,), -1 = no hit)."""
+    import pybullet as pb
+
+    n = len(origins)
+    fraction, body = np.ones(n), np.full(n, -1, dtype=np.int64)
+    step = pb.MAX_RAY_INTERSECTION_BATCH_SIZE - 1  # a full 16384 batch returns nothing
+    for i in range(0, n, step):
+        hits = pb.rayTestBatch(origins[i:i + step], ends[i:i + step], numThreads=num_threads,
+                               physicsClientId=client)
+        body[i:i + step] = [h[0] for h in hits]
+        fraction[i:i + step] = [h[2] for h in hits]
+    return fraction, body
+
+
+@dataclass(frozen=True)
+class LidarScan:
+    ranges: np.ndarray  # (beams, azimuths) metres
+    valid: np.ndarray  # (beams, azimuths) bool
+    directions: np.ndarray  # (beams, azimuths, 3) sensor frame
+
+    def points(self) -> np.ndarray:
+        """Valid returns as (m, 3) points in the sensor frame, beam-major order."""
+        return (self.directions * self.ranges[..., None])[self.valid]
+
+
+class Lidar:
+    def __init__(self, p: LidarParams) -> None:
+        self.params = p
+        self.elevations = np.linspace(p.elevation_deg[0], p.elevation_deg[1], p.beams)
+        self.azimuths = np.arange(p.azimuth_steps) * 360.0 / p.azimuth_steps
+        self.directions = beam_directions(self.elevations, self.azimuths)
+
+    def scan(self, client: int, origin: np.ndarray, rotation: np.ndarray,
+             max_range: float | None = None, elevation_mask: np.ndarray | None = None,
+             directions: np.ndarray | None = None) -> LidarScan:
+        """True ranges from ``origin`` with the sensor rotated by ``rotation`` (3×3)."""
+        p = self.params
+        dirs = self.directions if directions is None else directions
+        if elevation_mask is not None:
+            dirs = dirs[elevation_mask]
+        far = p.max_range_m if max_range is None else max_range
+        world = dirs.reshape(-1, 3) @ rotation.T
+        start = origin + world * p.min_range_m
+        frac, _ = cast_rays(client, start, origin + world * far, p.num_threads)
+        hit = frac < 1.0
+        ranges = p.min_range_m + frac * (far - p.min_range_m)
+        return LidarScan(ranges.reshape(dirs.shape[:-1]), hit.reshape(dirs.shape[:-1]), dirs)
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy,
+                "cx": self.cx, "cy": self.cy}
+
+
+def camera_intrinsics(c: CameraParams) -> Intrinsics:
+    """Pinhole intrinsics of the render; pixel (0, 0)'s centre is at (0, 0)."""
+    fx = (c.width_px / 2) / math.tan(math.radians(c.hfov_deg) / 2)
+    return Intrinsics(c.width_px, c.height_px, fx, fx, c.width_px / 2 - 0.5, c.height_px / 2 - 0.5)
+
+
+def vertical_fov_deg(c: CameraParams) -> float:
+    """``computeProjectionMatrixFOV`` takes the vertical FOV; ours is horizontal."""
+    return math.degrees(2 * math.atan(math.tan(math.radians(c.hfov_deg) / 2)
+                                      * c.height_px / c.width_px))
+
+
+def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
+    """OpenGL depth buffer in [0, 1] → metric depth along the optical axis."""
+    return far * near / (far - (far - near) * np.asarray(buffer, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    rgb_linear: np.ndarray  # (h, w, 3) floats in [0, 1]
+    depth_m: np.ndarray  # (h, w) optical-axis depth, metres
+    hit: np.ndarray  # (h, w) bool, False where the ray hits nothing
+    ray_elevation: np.ndarray  # (h, w) elevation of each pixel's ray, radians
+
+
+class Camera:
+    def __init__(self, p: CameraParams) -> None:
+        import pybullet as pb
+
+        self._pb, self.params = pb, p
+        self.intrinsics = camera_intrinsics(p)
+        self.projection = pb.computeProjectionMatrixFOV(vertical_fov_deg(p), p.width_px / p.height_px,
+                                                        p.near_m, p.far_m)
+        k = self.intrinsics
+        u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+        # Ray directions in the robot frame (x forward, y left, z up).
+        self._rays = np.stack([np.ones_like(u, float), -(u - k.cx) / k.fx, -(v - k.cy) / k.fy],
+                              -1).astype(np.float32)
+
+    def render(self, client: int, eye: np.ndarray, rotation: np.ndarray, cond: Condition
+               ) -> CameraFrame:
+        pb, p = self._pb, self.params
+        forward, up = rotation[:, 0], rotation[:, 2]
+        view = pb.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), up.tolist())
+        _, _, rgba, depth_buf, _ = pb.getCameraImage(
+            p.width_px, p.height_px, view, self.projection, renderer=pb.ER_TINY_RENDERER,
+            lightDirection=light_direction(cond), lightColor=list(cond.light_color),
+            lightDistance=100.0, shadow=int(p.shadows), lightAmbientCoeff=cond.ambient,
+            lightDiffuseCoeff=cond.diffuse, lightSpecularCoeff=cond.specular,
+            flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=client)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(p.height_px, p.width_px, 4)
+        buf = np.asarray(depth_buf, dtype=np.float64).reshape(p.height_px, p.width_px)
+        world_rays = self._rays @ rotation.T.astype(np.float32)
+        elevation = np.arcsin(world_rays[..., 2] / np.linalg.norm(world_rays, axis=-1))
+        return CameraFrame(rgba[..., :3] / 255.0, depth_from_buffer(buf, p.near_m, p.far_m),
+                           buf < 1.0, elevation)

@@ -1,0 +1,190 @@
+"""The ``simulate`` stage's logic: every drive over every street, merged into data sets.
+
+Streets are independent units of work (see :mod:`streetloc.drive`), run in
+``sim.workers`` processes, each with its own pybullet client. Their results
+are merged in (drive, street) order, so the output is byte-identical to a
+serial run whatever the number of workers.
+
+Per drive, under ``<out>/<drive>/``: ``rgb/``, ``depth/``, ``lidar/`` frames,
+``poses.csv``, ``groundtruth.tum``, ``summary.json`` and ``sensors.json``
+(camera intrinsics, sensor mounts, LiDAR pattern). The drive's clock runs on
+from street to street; the transfer between streets is not recorded.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from streetloc.drive import StreetResult, drive_street, street_direction
+from streetloc.io import atomic_write_text, to_json, tum_lines
+from streetloc.params import Params, params_to_dict
+from streetloc.robot import robot_geometry
+from streetloc.sensors import Lidar, camera_intrinsics
+from streetloc.world import street_grid
+
+log = logging.getLogger("streetloc.simulate")
+
+DRIVES = ("map", "query")
+POSE_COLUMNS = ["frame", "time_s", "x", "y", "z", "roll", "pitch", "yaw", "qx", "qy", "qz", "qw",
+                "street", "street_name", "s_m", "lateral_m", "condition", "avoiding"]
+TRANSFER_GAP_S = 1.0
+
+
+@dataclass(frozen=True)
+class _Task:
+    params: Params
+    drive: str
+    street: int
+    out: Path
+
+
+def _run_task(task: _Task) -> StreetResult:
+    # Each process runs its own single-threaded pybullet; keep numpy single-threaded too.
+    return drive_street(task.params, task.drive, task.street, task.out)
+
+
+def run_streets(params: Params, tasks: list[_Task]) -> Iterator[StreetResult]:
+    """Run the tasks in ``params.sim.workers`` processes; yields results as they finish."""
+    workers = min(params.sim.workers, len(tasks))
+    if workers <= 1:
+        yield from map(_run_task, tasks)
+        return
+    with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
+        yield from pool.imap_unordered(_run_task, tasks)
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def sensors_description(params: Params) -> dict:
+    g = robot_geometry(params.robot, params.lidar, params.camera)
+    lidar = Lidar(params.lidar)
+    return {
+        "camera": {"intrinsics": camera_intrinsics(params.camera).as_dict(),
+                   "mount_xyz_base": list(g.camera_offset), "depth_png_scale": 1000.0,
+                   "depth_min_m": params.camera.depth_min_m, "depth_max_m": params.camera.depth_max_m,
+                   "axes": "optical axis = base x; image right = -base y; image down = -base z"},
+        "lidar": {"mount_xyz_base": list(g.lidar_offset),
+                  "elevation_deg": [float(v) for v in lidar.elevations],
+                  "azimuth_steps": params.lidar.azimuth_steps,
+                  "min_range_m": params.lidar.min_range_m, "max_range_m": params.lidar.max_range_m,
+                  "frame": "x forward, y left, z up, fixed to the robot body"},
+        "base_height_m": g.base_height,
+    }
+
+
+def simulate(params: Params, out_dir: Path) -> dict[str, dict]:
+    """Record every drive into ``out_dir`` (a fresh directory); returns the summaries."""
+    streets = street_grid(params.world)
+    tasks = [_Task(params, d, st.index, out_dir / d / f".street{st.index}") for d in DRIVES
+             for st in streets]
+    results: dict[tuple[str, int], StreetResult] = {}
+    t0 = time.perf_counter()
+    with tqdm(total=len(tasks), desc="simulate", unit="street", disable=None) as bar:
+        for res in run_streets(params, tasks):
+            results[(res.drive, res.street)] = res
+            bar.update()
+            log.info("%s street %d: %d frames, %.1f m, %d collisions, %.1f s",
+                     res.drive, res.street, len(res.frames), res.metres, res.collisions, res.wall_s)
+    log.info("simulated %d streets in %.1f s", len(tasks), time.perf_counter() - t0)
+    summaries = {}
+    for d in DRIVES:
+        summaries[d] = _merge_drive(params, d, [results[(d, st.index)] for st in streets],
+                                    streets, out_dir / d)
+    return summaries
+
+
+def _merge_drive(params: Params, drive: str, parts: list[StreetResult], streets: list,
+                 out: Path) -> dict:
+    for sub in ("rgb", "depth", "lidar"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    rows, clock, frame = [], 0.0, 0
+    for res in parts:
+        src = out / f".street{res.street}"
+        for rec in res.frames:
+            name, new = f"{rec['local']:05d}", f"{frame:06d}"
+            for sub, ext in (("rgb", "png"), ("depth", "png"), ("lidar", "pcd")):
+                os.replace(src / sub / f"{name}.{ext}", out / sub / f"{new}.{ext}")
+            rows.append({**rec, "frame": frame, "time_s": round(clock + rec["time_s"], 6)})
+            frame += 1
+        shutil.rmtree(src)
+        clock += res.duration_s + TRANSFER_GAP_S
+    poses = pd.DataFrame(rows, columns=POSE_COLUMNS)
+    atomic_write_text(out / "poses.csv", poses.to_csv(index=False, float_format="%.6f"))
+    atomic_write_text(out / "groundtruth.tum",
+                      "# timestamp tx ty tz qx qy qz qw\n" + tum_lines(
+                          poses["time_s"].to_numpy(), poses[["x", "y", "z"]].to_numpy(),
+                          poses[["qx", "qy", "qz", "qw"]].to_numpy()))
+    atomic_write_text(out / "sensors.json", to_json(sensors_description(params)))
+    dp = getattr(params.drives, drive)
+    summary = {
+        "drive": drive,
+        "condition": dp.condition,
+        "frames": frame,
+        "collisions": int(sum(r.collisions for r in parts)),
+        "avoidance_activations": int(sum(r.avoidance_activations for r in parts)),
+        "streets": {},
+    }
+    for res, st in zip(parts, streets):
+        lo, hi = res.s_covered
+        summary["streets"][st.name] = {
+            "index": st.index,
+            "direction": "forward" if street_direction(dp, st.index) > 0 else "reverse",
+            "frames": len(res.frames),
+            "metres_driven": round(res.metres, 3),
+            "coverage": round(float(np.clip((hi - lo) / st.length, 0, 1)), 4),
+            "collisions": res.collisions,
+            "avoidance_activations": res.avoidance_activations,
+            "duration_s": round(res.duration_s, 4),
+        }
+    summary["params"] = params_to_dict(dp)
+    atomic_write_text(out / "summary.json", to_json(summary))
+    return summary
+
+
+def simulate_reports(params: Params, raw_dir: Path, reports_dir: Path) -> dict:
+    """Figures of the recorded drives and the stage's metrics (coverage, collisions)."""
+    from streetloc.plots import city_map_figure, street_panel_figure
+    from streetloc.world import generate_city
+
+    layout = generate_city(params.world)
+    poses = {d: pd.read_csv(raw_dir / d / "poses.csv") for d in DRIVES}
+    city_map_figure(layout, poses, reports_dir / "city_map.png")
+    for st in layout.streets:
+        street_panel_figure(raw_dir / "map", poses["map"], st.index, st.name,
+                            params.camera.depth_max_m, reports_dir / f"street_{st.index}.png")
+    metrics: dict = {}
+    for d in DRIVES:
+        s = json.loads((raw_dir / d / "summary.json").read_text())
+        metrics[d] = {
+            "frames": s["frames"],
+            "collisions": s["collisions"],
+            "avoidance_activations": s["avoidance_activations"],
+            "min_street_coverage": min(v["coverage"] for v in s["streets"].values()),
+            "metres_driven": round(sum(v["metres_driven"] for v in s["streets"].values()), 3),
+        }
+    return metrics
+
+
+def run_simulate_stage(params: Params, raw_dir: Path, reports_dir: Path, metrics_path: Path) -> None:
+    """Everything the ``simulate`` stage writes, each output replaced atomically."""
+    from streetloc.io import atomic_dir
+
+    with atomic_dir(raw_dir) as tmp_raw:
+        simulate(params, tmp_raw)
+        with atomic_dir(reports_dir) as tmp_reports:
+            metrics = simulate_reports(params, tmp_raw, tmp_reports)
+            atomic_write_text(metrics_path, to_json(metrics))

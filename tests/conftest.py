@@ -1,0 +1,37 @@
+"""Shared fixtures: the real configs and small real pybullet worlds."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pybullet as pb
+import pytest
+
+from streetloc.params import Params, load_params
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE_PARAMS = ROOT / "tests" / "smoke.params.yaml"
+
+
+@pytest.fixture(scope="session")
+def smoke_params() -> Params:
+    return load_params(SMOKE_PARAMS)
+
+
+@pytest.fixture()
+def client() -> Iterator[int]:
+    """An empty pybullet DIRECT client with a ground plane."""
+    cid = pb.connect(pb.DIRECT)
+    pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+    plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+    pb.createMultiBody(0, plane, -1, [0, 0, 0], physicsClientId=cid)
+    yield cid
+    pb.disconnect(physicsClientId=cid)
+
+
+def add_box(client: int, center: tuple[float, float, float], half: tuple[float, float, float]) -> int:
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.3, 0.2, 1],
+                               physicsClientId=client)
+    return pb.createMultiBody(0, col, vis, center, physicsClientId=client)
