@@ -52,13 +52,14 @@ camera:                       # Kinect-like RGB-D at the front
 controller:                   # Braitenberg 3b + street-line following (paper II-H)
   cruise_speed_mps: 1.5
   threshold_m: 1.0            # returns farther than this are ignored (paper: 1 m)
-  avoid_gain: 3.0
+  avoid_gain: 40.0
+  fade_gain: 50.0              # line following fades out as the avoidance stimulus grows
   brake_gain: 0.6
   line_gain_lateral: 0.8
   line_gain_heading: 2.0
   max_turn_rate_rps: 1.5
   control_azimuth_steps: 120
-  track_slip_factor: 1.5
+  track_slip_factor: 3.0
 
 drives:                       # the recorded drives (paper II-J)
   map:

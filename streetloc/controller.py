@@ -1,9 +1,10 @@
 """Braitenberg 3b obstacle avoidance blended with street-line following (paper II-H, Fig. 3).
 
 Avoidance: LiDAR returns farther than ``threshold_m`` are ignored; each
-remaining return gives the stimulus ``a = 1 − r/threshold``. Stimuli of the
-front half are weighted by ``cos(azimuth)`` (straight ahead counts most,
-alongside not at all) and summed, as an integral over azimuth in radians,
+remaining return gives the stimulus ``a = 1 − r/threshold``. Stimuli within
+±135° of straight ahead are weighted by ``(1 + cos(azimuth))/2`` (straight
+ahead counts most, alongside half, so that the robot keeps clear while it
+passes an obstacle and its rear does not swing into it) and summed, as an integral over azimuth in radians,
 for the left side (azimuth > 0) and the right side (azimuth < 0). The turn
 rate is ``−avoid_gain·(L − R)``: away from the stronger side; the speed drops
 with the nearest stimulus straight ahead.
@@ -41,7 +42,7 @@ def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: 
     """(left, right, front) stimuli from per-azimuth nearest ranges (inf = no return)."""
     a = np.clip(1.0 - ranges / threshold, 0.0, 1.0)
     az = np.angle(np.exp(1j * azimuth_rad))  # wrap to (-π, π]
-    w = np.where(np.abs(az) <= math.pi / 2, np.cos(az), 0.0)
+    w = np.where(np.abs(az) <= math.radians(135), 0.5 * (1.0 + np.cos(az)), 0.0)
     d_az = 2 * math.pi / len(azimuth_rad)
     left = float(np.sum((w * a)[az > 0]) * d_az)
     right = float(np.sum((w * a)[az < 0]) * d_az)
@@ -64,7 +65,7 @@ def drive_command(ranges: np.ndarray, azimuth_rad: np.ndarray, lateral_error: fl
     avoid = -c.avoid_gain * (left - right)
     heading_ref = -math.atan(c.line_gain_lateral * lateral_error)
     follow = -c.line_gain_heading * wrap_angle(heading_error - heading_ref)
-    fade = min(1.0, 4.0 * (left + right))
+    fade = min(1.0, c.fade_gain * (left + right))
     turn = float(np.clip(avoid + (1.0 - fade) * follow, -c.max_turn_rate_rps, c.max_turn_rate_rps))
     v = speed * (1.0 - c.brake_gain * front)
     return Command(v, turn, left, right)
@@ -74,4 +75,5 @@ def wheel_speeds(cmd: Command, track: float, wheel_radius: float, slip_factor: f
                  ) -> tuple[float, float]:
     """Skid-steer (v, ω) → left and right wheel angular speeds (rad/s)."""
     half = track * slip_factor / 2
-    return (cmd.speed - cmd.turn_rate * half) / wheel_radius, (cmd.speed + cmd.turn_rate * half) / wheel_radius
+    left = (cmd.speed - cmd.turn_rate * half) / wheel_radius
+    return left, (cmd.speed + cmd.turn_rate * half) / wheel_radius

@@ -106,7 +106,8 @@ class ControllerParams:
 
     cruise_speed_mps: float = _num(1.5, 0.1, 5.0)
     threshold_m: float = _num(1.0, 0.2, 5.0)
-    avoid_gain: float = _num(3.0, 0.0, 50.0)
+    avoid_gain: float = _num(40.0, 0.0, 500.0)
+    fade_gain: float = _num(50.0, 0.0, 1000.0)
     brake_gain: float = _num(0.6, 0.0, 1.0)
     line_gain_lateral: float = _num(0.8, 0.0, 20.0)
     line_gain_heading: float = _num(2.0, 0.0, 20.0)
@@ -114,7 +115,7 @@ class ControllerParams:
     control_azimuth_steps: int = _num(120, 8, 3600)
     # Skid-steer wheels slip sideways while turning; the effective track is
     # wider than the geometric one.
-    track_slip_factor: float = _num(1.5, 1.0, 5.0)
+    track_slip_factor: float = _num(3.0, 1.0, 6.0)
 
 
 @dataclass(frozen=True)

@@ -96,9 +96,14 @@ class Intrinsics:
 
 
 def camera_intrinsics(c: CameraParams) -> Intrinsics:
-    """Pinhole intrinsics of the render; pixel (0, 0)'s centre is at (0, 0)."""
+    """Pinhole intrinsics of TinyRenderer's image.
+
+    TinyRenderer samples pixel (u, v) at NDC x = 2u/w − 1, y = 1 − 2(v + 1)/h
+    (measured against ray casts in ``tests/test_sensors.py``), so the principal
+    point is (w/2, h/2 − 1), not the usual ((w − 1)/2, (h − 1)/2).
+    """
     fx = (c.width_px / 2) / math.tan(math.radians(c.hfov_deg) / 2)
-    return Intrinsics(c.width_px, c.height_px, fx, fx, c.width_px / 2 - 0.5, c.height_px / 2 - 0.5)
+    return Intrinsics(c.width_px, c.height_px, fx, fx, c.width_px / 2, c.height_px / 2 - 1.0)
 
 
 def vertical_fov_deg(c: CameraParams) -> float:

@@ -24,6 +24,10 @@ import numpy as np
 
 from streetloc.params import WorldParams
 
+# Window rectangle within one floor × bay cell (fractions: top, bottom, left, right):
+# punched windows, wide ribbon windows, tall narrow windows.
+WINDOW_STYLES = ((0.3, 0.8, 0.25, 0.75), (0.35, 0.7, 0.05, 0.95), (0.15, 0.85, 0.38, 0.62))
+
 STREET_NAMES = ("Cedar Avenue", "Harbour Street", "Mill Road", "Station Street",
                 "Park Lane", "Queen Street", "Bridge Road", "Garden Row")
 
@@ -142,12 +146,8 @@ def facade_texture(rng: np.random.Generator, color: tuple[float, float, float],
         for b in range(bays):
             lit = rng.random() < 0.25
             win = glass * (2.2 if lit else 1.0)
-            if style == 0:  # punched windows
-                y0, y1, x0, x1 = f * fh + 0.3 * fh, f * fh + 0.8 * fh, b * bw + 0.25 * bw, b * bw + 0.75 * bw
-            elif style == 1:  # wide ribbon windows
-                y0, y1, x0, x1 = f * fh + 0.35 * fh, f * fh + 0.7 * fh, b * bw + 0.05 * bw, b * bw + 0.95 * bw
-            else:  # tall narrow windows
-                y0, y1, x0, x1 = f * fh + 0.15 * fh, f * fh + 0.85 * fh, b * bw + 0.38 * bw, b * bw + 0.62 * bw
+            fy0, fy1, fx0, fx1 = WINDOW_STYLES[style]
+            y0, y1, x0, x1 = (f + fy0) * fh, (f + fy1) * fh, (b + fx0) * bw, (b + fx1) * bw
             img[int(y0):int(y1), int(x0):int(x1)] = win
     if style != 1:
         img[int(px - fh):, :] = np.array(color) * 0.55  # ground-floor band
@@ -324,7 +324,8 @@ def _roadway(city: CityLayout, rng: np.random.Generator, p: WorldParams, st: Str
             city.parts.append(Part("obstacle", "cylinder", (cx, cy, 0.45), (0.28, 0.9), (0.85, 0.3, 0.1, 1)))
         else:
             half = (0.6, 0.15) if st.axis == "x" else (0.15, 0.6)
-            city.parts.append(Part("obstacle", "box", (cx, cy, 0.5), (half[0], half[1], 0.5), (0.9, 0.9, 0.9, 1)))
+            city.parts.append(Part("obstacle", "box", (cx, cy, 0.5), (half[0], half[1], 0.5),
+                                   (0.9, 0.9, 0.9, 1)))
 
 
 def write_textures(layout: CityLayout, folder: Path) -> list[Path]:

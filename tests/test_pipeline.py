@@ -1,0 +1,95 @@
+"""End to end: `dvc repro` of the real pipeline on the smoke config in a temporary clone."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from tests.conftest import ROOT, SMOKE_PARAMS
+
+pytestmark = pytest.mark.slow
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory) -> Path:
+    """The project's tracked and unignored files in a fresh git repo, with the smoke params."""
+    dst = tmp_path_factory.mktemp("clone")
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
+    for rel in filter(None, files):
+        if (ROOT / rel).is_file():
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, dst / rel)
+    shutil.copy(SMOKE_PARAMS, dst / "params.yaml")
+    (dst / "dvc.lock").unlink(missing_ok=True)
+    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
+    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=dst, check=True)
+    _run(["dvc", "repro"], dst)
+    return dst
+
+
+def _out_hashes(clone: Path) -> dict:
+    lock = yaml.safe_load((clone / "dvc.lock").read_text())
+    return {stage: [(o["path"], o["md5"]) for o in body["outs"]] for stage, body in lock["stages"].items()}
+
+
+def test_simulate_records_both_drives_over_every_street(clone: Path):
+    metrics = json.loads((clone / "reports" / "simulate_metrics.json").read_text())
+    params = yaml.safe_load((clone / "params.yaml").read_text())
+    for drive in ("map", "query"):
+        raw = clone / "data" / "raw" / drive
+        poses = pd.read_csv(raw / "poses.csv")
+        assert {"frame", "time_s", "x", "y", "z", "yaw", "street", "s_m", "condition"} <= set(poses.columns)
+        assert sorted(poses["street"].unique()) == list(range(1, params["world"]["streets"] + 1))
+        n = len(poses)
+        assert n == metrics[drive]["frames"] > 0
+        for sub, ext in (("rgb", "png"), ("depth", "png"), ("lidar", "pcd")):
+            assert sorted(p.name for p in (raw / sub).iterdir()) == [f"{i:06d}.{ext}" for i in range(n)]
+        lines = (raw / "groundtruth.tum").read_text().splitlines()
+        tum = [ln.split() for ln in lines if not ln.startswith("#")]
+        assert len(tum) == n and all(len(row) == 8 for row in tum)
+        summary = json.loads((raw / "summary.json").read_text())
+        assert all(s["coverage"] >= 0.9 for s in summary["streets"].values())
+        assert summary["collisions"] == 0
+    assert (clone / "reports" / "simulate" / "city_map.png").stat().st_size > 10_000
+
+
+def test_forced_rerun_is_bit_identical(clone: Path):
+    before = _out_hashes(clone)
+    metrics = (clone / "reports" / "simulate_metrics.json").read_bytes()
+    _run(["dvc", "repro", "--force", "simulate"], clone)
+    assert _out_hashes(clone) == before
+    assert (clone / "reports" / "simulate_metrics.json").read_bytes() == metrics
+
+
+def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
+    before = _out_hashes(clone)
+    data = yaml.safe_load((clone / "params.yaml").read_text())
+    data["sim"]["workers"] = 1
+    (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    _run(["dvc", "repro", "simulate"], clone)
+    assert _out_hashes(clone) == before
+    _run(["dvc", "status"], clone)
+
+
+def test_metrics_diff_is_readable(clone: Path):
+    proc = _run(["dvc", "metrics", "show", "--json"], clone)
+    assert "min_street_coverage" in proc.stdout

@@ -1,0 +1,75 @@
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from streetloc.params import WorldParams
+from streetloc.world import build_city, generate_city, street_grid
+
+
+def _aabbs(params: WorldParams) -> list:
+    cid = pb.connect(pb.DIRECT)
+    try:
+        bodies = build_city(cid, generate_city(params), Path(tempfile.mkdtemp()))
+        ids = sorted(i for ids in bodies.values() for i in ids)
+        return [np.round(pb.getAABB(i, physicsClientId=cid), 9).tolist() for i in ids[1:]]
+    finally:
+        pb.disconnect(physicsClientId=cid)
+
+
+def test_same_seed_gives_the_identical_world():
+    p = WorldParams(size_m=60.0)
+    a, b = generate_city(p), generate_city(p)
+    assert a.parts == b.parts
+    assert all(np.array_equal(x, y) for x, y in zip(a.textures, b.textures))
+    assert _aabbs(p) == _aabbs(p)
+
+
+def test_another_seed_gives_another_city_with_the_same_structure():
+    a, b = generate_city(WorldParams(seed=0)), generate_city(WorldParams(seed=3))
+    assert a.streets == b.streets
+    assert a.parts != b.parts
+    cats = {"building", "tree_trunk", "car", "obstacle", "sidewalk"}
+    assert cats <= {p.category for p in a.parts} and cats <= {p.category for p in b.parts}
+
+
+def test_default_grid_is_four_named_streets_two_each_way():
+    streets = street_grid(WorldParams())
+    assert [s.axis for s in streets] == ["x", "x", "y", "y"]
+    assert len({s.name for s in streets}) == 4
+    assert all(s.length == 100.0 for s in streets)
+
+
+def test_street_frame_round_trip():
+    for st in street_grid(WorldParams()):
+        xy = st.to_world(np.array([3.0, 50.0]), np.array([1.0, -2.0]))
+        np.testing.assert_allclose(st.to_street(xy), [[3.0, 1.0], [50.0, -2.0]])
+
+
+def test_roadway_stays_clear_of_the_drive_lines():
+    """Obstacles and parked cars leave a corridor for the map and query lines."""
+    p = WorldParams()
+    city = generate_city(p)
+    for st in city.streets:
+        for part in city.parts:
+            if part.category not in ("car", "obstacle"):
+                continue
+            s, e = st.to_street(np.array(part.position[:2]))
+            half_across = part.size[0] if part.shape != "box" else (
+                part.size[1] if st.axis == "x" else part.size[0])
+            if abs(e) < p.road_width_m / 2 and 0 <= s <= st.length:
+                # Robot half width ~0.36 m on lines at e = 0 and e = 1.
+                assert e + half_across < -0.36 or e - half_across > 1.36
+
+
+def test_streets_look_different():
+    city = generate_city(WorldParams())
+    assert len({c.palette for c in city.characters}) == len(city.streets)
+    assert len({c.height_band for c in city.characters}) == len(city.streets)
+
+
+def test_textures_follow_texture_size():
+    city = generate_city(replace(WorldParams(), texture_px=32))
+    assert city.textures and all(t.shape == (32, 32, 3) and t.dtype == np.uint8 for t in city.textures)
