@@ -31,6 +31,7 @@ stages:
 
 plots:
   - reports/simulate/city_map.png
+  - reports/simulate/conditions.png
   - reports/simulate/street_1.png
   - reports/simulate/street_2.png
   - reports/simulate/street_3.png

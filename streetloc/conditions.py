@@ -77,8 +77,8 @@ CONDITIONS: dict[str, Condition] = {
         Condition("fog", 135.0, 50.0, (0.9, 0.9, 0.9), 0.6, 0.25, 0.0, 1.1, 0.008,
                   0.09, (0.80, 0.81, 0.82), (0.72, 0.73, 0.75), 2.0e-3, 12.0,
                   0.015, 0.01, 0.03, 0.0, 0.0),
-        Condition("dusk", 250.0, 8.0, (1.0, 0.62, 0.35), 0.30, 0.55, 0.05, 1.6, 0.010,
-                  0.004, (0.98, 0.62, 0.38), (0.30, 0.28, 0.48), 1.5e-3, 1e9,
+        Condition("dusk", 250.0, 8.0, (1.0, 0.55, 0.28), 0.25, 0.7, 0.05, 1.3, 0.010,
+                  0.004, (0.80, 0.48, 0.30), (0.25, 0.24, 0.42), 1.5e-3, 1e9,
                   0.01, 0.002, 0.0, 0.0, 0.0),
         Condition("night", 40.0, 35.0, (0.55, 0.62, 0.85), 0.06, 0.12, 0.0, 4.0, 0.025,
                   0.0, (0.07, 0.08, 0.14), (0.01, 0.01, 0.04), 1.5e-3, 1e9,
@@ -94,37 +94,49 @@ def light_direction(cond: Condition) -> list[float]:
     return [float(np.cos(el) * np.cos(az)), float(np.cos(el) * np.sin(az)), float(np.sin(el))]
 
 
-def sky_image(cond: Condition, ray_elevation: np.ndarray) -> np.ndarray:
-    """Sky colour for each pixel from the elevation (rad) of its viewing ray."""
-    t = np.clip(ray_elevation / np.float32(np.radians(60.0)), 0.0, 1.0)[..., None]
-    return (1 - t) * np.asarray(cond.sky_horizon, np.float32) + t * np.asarray(cond.sky_zenith, np.float32)
+def sky_colours(cond: Condition, sin_elevation: np.ndarray) -> np.ndarray:
+    """Sky colour (…, 3) from the sine of each viewing ray's elevation: the horizon
+    colour at 0°, blending to the zenith colour at 60° and above."""
+    t = np.clip(sin_elevation / np.float32(np.sin(np.radians(60.0))), 0.0, 1.0)[..., None]
+    horizon = np.asarray(cond.sky_horizon, np.float32)
+    return horizon + t * (np.asarray(cond.sky_zenith, np.float32) - horizon)
 
 
 def apply_camera_condition(rgb_linear: np.ndarray, depth_m: np.ndarray, hit: np.ndarray,
-                           sky: np.ndarray, cond: Condition, rng: np.random.Generator
+                           sin_elevation: np.ndarray, cond: Condition, rng: np.random.Generator
                            ) -> tuple[np.ndarray, np.ndarray]:
     """Turn a rendered frame into what the camera records under ``cond``.
 
     ``rgb_linear`` is (h, w, 3) in [0, 1], ``depth_m`` the metric depth, ``hit``
-    the mask of pixels that see a surface, ``sky`` the sky colours. Returns the
-    8-bit RGB image and the sensor's depth in metres (0 = no reading).
+    the mask of pixels that see a surface, ``sin_elevation`` the sine of each
+    pixel ray's elevation (for the sky). Returns the 8-bit RGB image and the
+    sensor's depth in metres (0 = no reading).
     """
-    img = np.where(hit[..., None], rgb_linear, sky).astype(np.float32)
+    img = np.array(rgb_linear, dtype=np.float32)
+    sky = ~hit
+    img[sky] = sky_colours(cond, sin_elevation[sky])
     if cond.fog_beta > 0.0:
-        d = np.where(hit, depth_m, np.inf)[..., None].astype(np.float32)
-        trans = np.exp(-cond.fog_beta * d)
-        img = img * trans + np.asarray(cond.sky_horizon, np.float32) * (1.0 - trans)
+        trans = np.exp(np.float32(-cond.fog_beta) * np.where(hit, depth_m, np.inf).astype(np.float32))
+        img -= np.asarray(cond.sky_horizon, np.float32)
+        img *= trans[..., None]
+        img += np.asarray(cond.sky_horizon, np.float32)  # I·t + A·(1 − t)
     noise = rng.standard_normal(img.shape, dtype=np.float32)
-    img = img * cond.exposure + noise * np.float32(cond.noise_sigma * np.sqrt(cond.exposure))
-    rgb = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    noise *= np.float32(255.0 * cond.noise_sigma * np.sqrt(cond.exposure))
+    img *= np.float32(255.0 * cond.exposure)
+    img += noise
+    np.rint(img, out=img)
+    np.clip(img, 0.0, 255.0, out=img)
+    rgb = img.astype(np.uint8)
 
-    depth = np.where(hit, depth_m, 0.0)
-    depth = depth + rng.normal(0.0, 1.0, depth.shape) * cond.depth_noise_k * depth**2
+    depth = np.where(hit, depth_m, 0.0).astype(np.float32)
+    depth += rng.standard_normal(depth.shape, dtype=np.float32) * np.float32(cond.depth_noise_k) * depth**2
     if cond.depth_visibility_m < 1e8:
         # Returned IR power falls off with range; beyond visibility it is lost.
-        keep = rng.random(depth.shape) < np.exp(-(depth / cond.depth_visibility_m) ** 2)
-        depth = np.where(keep, depth, 0.0)
-    return rgb, np.where(hit, np.maximum(depth, 0.0), 0.0)
+        keep = rng.random(depth.shape, dtype=np.float32) < np.exp(-(depth / cond.depth_visibility_m) ** 2)
+        depth[~keep] = 0.0
+    depth[sky] = 0.0
+    np.maximum(depth, 0.0, out=depth)
+    return rgb, depth
 
 
 def apply_lidar_condition(ranges: np.ndarray, valid: np.ndarray, min_range: float,

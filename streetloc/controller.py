@@ -24,6 +24,8 @@ import numpy as np
 
 from streetloc.params import ControllerParams
 
+AVOIDANCE_FIELD_RAD = math.radians(135.0)  # returns farther round than this are not weighted
+
 
 @dataclass(frozen=True)
 class Command:
@@ -37,13 +39,17 @@ class Command:
         return self.left + self.right > 0.0
 
 
-def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: float
-                        ) -> tuple[float, float, float]:
-    """(left, right, front) stimuli from per-azimuth nearest ranges (inf = no return)."""
+def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: float,
+                        azimuth_step_rad: float | None = None) -> tuple[float, float, float]:
+    """(left, right, front) stimuli from per-azimuth nearest ranges (inf = no return).
+
+    ``azimuth_step_rad`` defaults to a full circle over ``len(azimuth_rad)``; pass it
+    when only a sector of the scan is given.
+    """
     a = np.clip(1.0 - ranges / threshold, 0.0, 1.0)
     az = np.angle(np.exp(1j * azimuth_rad))  # wrap to (-π, π]
-    w = np.where(np.abs(az) <= math.radians(135), 0.5 * (1.0 + np.cos(az)), 0.0)
-    d_az = 2 * math.pi / len(azimuth_rad)
+    w = np.where(np.abs(az) <= AVOIDANCE_FIELD_RAD, 0.5 * (1.0 + np.cos(az)), 0.0)
+    d_az = 2 * math.pi / len(azimuth_rad) if azimuth_step_rad is None else azimuth_step_rad
     left = float(np.sum((w * a)[az > 0]) * d_az)
     right = float(np.sum((w * a)[az < 0]) * d_az)
     front = float(np.max(a[np.abs(az) < math.radians(30)], initial=0.0))
@@ -61,7 +67,8 @@ def drive_command(ranges: np.ndarray, azimuth_rad: np.ndarray, lateral_error: fl
     ``lateral_error``: distance left of the drive line (travel frame);
     ``heading_error``: robot yaw minus the travel heading.
     """
-    left, right, front = braitenberg_stimuli(ranges, azimuth_rad, c.threshold_m)
+    left, right, front = braitenberg_stimuli(ranges, azimuth_rad, c.threshold_m,
+                                             2 * math.pi / c.control_azimuth_steps)
     avoid = -c.avoid_gain * (left - right)
     heading_ref = -math.atan(c.line_gain_lateral * lateral_error)
     follow = -c.line_gain_heading * wrap_angle(heading_error - heading_ref)

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from streetloc.conditions import CONDITIONS, apply_camera_condition, apply_lidar_condition, sky_image
-from streetloc.controller import drive_command, wheel_speeds, wrap_angle
+from streetloc.conditions import CONDITIONS, Condition, apply_camera_condition, apply_lidar_condition
+from streetloc.controller import AVOIDANCE_FIELD_RAD, drive_command, wheel_speeds, wrap_angle
 from streetloc.io import write_depth_png, write_pcd, write_rgb_png
 from streetloc.params import DriveParams, Params
 from streetloc.robot import Robot
@@ -95,10 +95,16 @@ def stations(length: float, margin: float, spacing: float, phase: float, sign: i
     return s if sign > 0 else s[::-1]
 
 
-def record_frame(ctx: SimContext, rng: np.random.Generator, cond_name: str, out: Path, index: int
-                 ) -> float:
-    """Scan, render, perturb by the condition and write one frame; returns sensor seconds."""
-    cond = CONDITIONS[cond_name]
+@dataclass(frozen=True)
+class Capture:
+    rgb: np.ndarray  # (h, w, 3) uint8
+    depth_m: np.ndarray  # (h, w) metres, 0 = no reading
+    points: np.ndarray  # (m, 3) LiDAR returns in the sensor frame
+    sensor_s: float  # seconds in the raw sensor calls (benchmarks only)
+
+
+def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator) -> Capture:
+    """Scan and render at the robot's pose, as the sensors record them under ``cond``."""
     lidar_origin, rot = ctx.robot.sensor_pose(ctx.robot.geometry.lidar_offset)
     cam_eye, _ = ctx.robot.sensor_pose(ctx.robot.geometry.camera_offset)
     t0 = time.perf_counter()
@@ -106,16 +112,22 @@ def record_frame(ctx: SimContext, rng: np.random.Generator, cond_name: str, out:
     frame = ctx.camera.render(ctx.client, cam_eye, rot, cond)
     sensor_s = time.perf_counter() - t0
     ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, ctx.params.lidar.min_range_m, cond, rng)
-    points = (scan.directions * ranges[..., None])[valid]
-    sky = sky_image(cond, frame.ray_elevation)
-    rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, sky, cond, rng)
+    rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, frame.sin_elevation,
+                                        cond, rng)
     c = ctx.params.camera
-    depth = np.where((depth >= c.depth_min_m) & (depth <= c.depth_max_m), depth, 0.0)
+    depth[(depth < c.depth_min_m) | (depth > c.depth_max_m)] = 0.0
+    return Capture(rgb, depth, (scan.directions * ranges[..., None])[valid], sensor_s)
+
+
+def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int
+                 ) -> float:
+    """Capture one frame and write it; returns the seconds spent in the raw sensor calls."""
+    cap = capture_frame(ctx, cond, rng)
     name = f"{index:05d}"
-    write_rgb_png(out / "rgb" / f"{name}.png", rgb)
-    write_depth_png(out / "depth" / f"{name}.png", depth)
-    write_pcd(out / "lidar" / f"{name}.pcd", points)
-    return sensor_s
+    write_rgb_png(out / "rgb" / f"{name}.png", cap.rgb)
+    write_depth_png(out / "depth" / f"{name}.png", cap.depth_m)
+    write_pcd(out / "lidar" / f"{name}.pcd", cap.points)
+    return cap.sensor_s
 
 
 def drive_street(params: Params, drive_name: str, street_index: int, out: Path) -> StreetResult:
@@ -152,6 +164,8 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
 
     elevations = ctx.lidar.elevations
     control_az = np.arange(c.control_azimuth_steps) * 2 * math.pi / c.control_azimuth_steps
+    # Only returns the Braitenberg weights count are cast (within ±135° of ahead).
+    control_az = control_az[np.abs(np.angle(np.exp(1j * control_az))) <= AVOIDANCE_FIELD_RAD + 1e-9]
     control_dirs = beam_directions(elevations[elevations <= 0.0], np.degrees(control_az))
     steps_per_tick = max(1, round(1.0 / (p.lidar.rate_hz * p.sim.timestep_s)))
     speed = c.cruise_speed_mps * drive.speed_scale
@@ -194,7 +208,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         while next_target < len(targets) and sign * (s_now - targets[next_target]) >= 0.0 > sign * (
                 s_prev - targets[next_target]):
             index = len(res.frames)
-            res.sensor_wall_s += record_frame(ctx, rng, drive.condition, out, index)
+            res.sensor_wall_s += record_frame(ctx, rng, cond, out, index)
             roll, pitch, yaw = pb.getEulerFromQuaternion(quat)
             res.frames.append({
                 "local": index, "time_s": t, "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),

@@ -102,3 +102,21 @@ def street_panel_figure(raw_drive: Path, poses: pd.DataFrame, street: int, stree
         fig.suptitle(f"Street {street}: {street_name} — frame {name}, s = {row['s_m']:.1f} m")
     fig.tight_layout()
     _save(fig, path)
+
+
+def conditions_figure(captures: dict, depth_max: float, lidar_range: float, path: Path) -> None:
+    """The same pose under every condition: RGB, depth and LiDAR top view per row."""
+    fig, axes = plt.subplots(len(captures), 3, figsize=(9, 3 * len(captures)))
+    for row, (name, cap) in zip(axes, captures.items()):
+        row[0].imshow(cap.rgb)
+        row[0].set_ylabel(name)
+        row[0].set_xticks([])
+        row[0].set_yticks([])
+        row[1].imshow(np.where(cap.depth_m > 0, cap.depth_m, np.nan), cmap="magma_r", vmin=0, vmax=depth_max)
+        row[1].axis("off")
+        lidar_top_view(row[2], cap.points, min(20.0, lidar_range))
+        row[2].set_title(f"{len(cap.points)} LiDAR points", fontsize=8)
+    axes[0][0].set_title("RGB")
+    axes[0][1].set_title("depth (white: no reading)")
+    fig.tight_layout()
+    _save(fig, path)

@@ -119,10 +119,10 @@ def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray
 
 @dataclass(frozen=True)
 class CameraFrame:
-    rgb_linear: np.ndarray  # (h, w, 3) floats in [0, 1]
+    rgb_linear: np.ndarray  # (h, w, 3) float32 in [0, 1]
     depth_m: np.ndarray  # (h, w) optical-axis depth, metres
     hit: np.ndarray  # (h, w) bool, False where the ray hits nothing
-    ray_elevation: np.ndarray  # (h, w) elevation of each pixel's ray, radians
+    sin_elevation: np.ndarray  # (h, w) sine of each pixel ray's elevation
 
 
 class Camera:
@@ -136,8 +136,8 @@ class Camera:
         k = self.intrinsics
         u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
         # Ray directions in the robot frame (x forward, y left, z up).
-        self._rays = np.stack([np.ones_like(u, float), -(u - k.cx) / k.fx, -(v - k.cy) / k.fy],
-                              -1).astype(np.float32)
+        rays = np.stack([np.ones_like(u, float), -(u - k.cx) / k.fx, -(v - k.cy) / k.fy], -1)
+        self._unit_rays = (rays / np.linalg.norm(rays, axis=-1, keepdims=True)).astype(np.float32)
 
     def render(self, client: int, eye: np.ndarray, rotation: np.ndarray, cond: Condition
                ) -> CameraFrame:
@@ -152,7 +152,7 @@ class Camera:
             flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=client)
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(p.height_px, p.width_px, 4)
         buf = np.asarray(depth_buf, dtype=np.float64).reshape(p.height_px, p.width_px)
-        world_rays = self._rays @ rotation.T.astype(np.float32)
-        elevation = np.arcsin(world_rays[..., 2] / np.linalg.norm(world_rays, axis=-1))
-        return CameraFrame(rgba[..., :3] / 255.0, depth_from_buffer(buf, p.near_m, p.far_m),
-                           buf < 1.0, elevation)
+        # Sine of each pixel ray's elevation: the world-z component of the unit ray.
+        sin_elevation = self._unit_rays @ rotation[2].astype(np.float32)
+        return CameraFrame(rgba[..., :3].astype(np.float32) / np.float32(255.0),
+                           depth_from_buffer(buf, p.near_m, p.far_m), buf < 1.0, sin_elevation)

@@ -18,6 +18,7 @@ import logging
 import multiprocessing as mp
 import os
 import shutil
+import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from streetloc.drive import StreetResult, drive_street, street_direction
+from streetloc.drive import Capture, SimContext, StreetResult, capture_frame, drive_street, street_direction
 from streetloc.io import atomic_write_text, to_json, tum_lines
 from streetloc.params import Params, params_to_dict
 from streetloc.robot import robot_geometry
@@ -157,7 +158,7 @@ def _merge_drive(params: Params, drive: str, parts: list[StreetResult], streets:
 
 def simulate_reports(params: Params, raw_dir: Path, reports_dir: Path) -> dict:
     """Figures of the recorded drives and the stage's metrics (coverage, collisions)."""
-    from streetloc.plots import city_map_figure, street_panel_figure
+    from streetloc.plots import city_map_figure, conditions_figure, street_panel_figure
     from streetloc.world import generate_city
 
     layout = generate_city(params.world)
@@ -166,6 +167,8 @@ def simulate_reports(params: Params, raw_dir: Path, reports_dir: Path) -> dict:
     for st in layout.streets:
         street_panel_figure(raw_dir / "map", poses["map"], st.index, st.name,
                             params.camera.depth_max_m, reports_dir / f"street_{st.index}.png")
+    conditions_figure(capture_conditions(params), params.camera.depth_max_m,
+                      params.lidar.max_range_m, reports_dir / "conditions.png")
     metrics: dict = {}
     for d in DRIVES:
         s = json.loads((raw_dir / d / "summary.json").read_text())
@@ -188,3 +191,19 @@ def run_simulate_stage(params: Params, raw_dir: Path, reports_dir: Path, metrics
         with atomic_dir(reports_dir) as tmp_reports:
             metrics = simulate_reports(params, tmp_raw, tmp_reports)
             atomic_write_text(metrics_path, to_json(metrics))
+
+
+def capture_conditions(params: Params, street_index: int = 1) -> dict[str, Capture]:
+    """One frame at the middle of a street under every condition, for the report."""
+    from streetloc.conditions import CONDITIONS
+
+    with tempfile.TemporaryDirectory(prefix="streetloc-cond-") as work:
+        ctx = SimContext.create(params, Path(work))
+        try:
+            st = ctx.streets[street_index - 1]
+            (x, y), = st.to_world([st.length / 2 + 3.0], [params.drives.map.lateral_offset_m])
+            ctx.robot.place(float(x), float(y), st.heading)
+            return {name: capture_frame(ctx, cond, np.random.default_rng([params.drives.map.seed, 99]))
+                    for name, cond in CONDITIONS.items()}
+        finally:
+            ctx.close()

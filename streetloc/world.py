@@ -28,6 +28,8 @@ from streetloc.params import WorldParams
 # punched windows, wide ribbon windows, tall narrow windows.
 WINDOW_STYLES = ((0.3, 0.8, 0.25, 0.75), (0.35, 0.7, 0.05, 0.95), (0.15, 0.85, 0.38, 0.62))
 
+MAX_COMPOUND_SHAPES = 16  # pybullet's limit on shapes per create*ShapeArray call
+
 STREET_NAMES = ("Cedar Avenue", "Harbour Street", "Mill Road", "Station Street",
                 "Park Lane", "Queen Street", "Bridge Road", "Garden Row")
 
@@ -354,25 +356,46 @@ def build_city(client: int, layout: CityLayout, texture_dir: Path) -> dict[str, 
                                  visualFramePosition=[layout.size / 2, layout.size / 2, -0.005],
                                  rgbaColor=[0.23, 0.23, 0.25, 1], physicsClientId=client)
     bodies["ground"] = [pb.createMultiBody(0, plane, sheet, [0, 0, 0], physicsClientId=client)]
+    # Untextured parts are merged into compound static bodies of up to
+    # MAX_COMPOUND_SHAPES parts (pybullet's limit), each with the compound
+    # collision shape of its solid parts and the compound visual of all its
+    # parts: Bullet's per-step cost grows with the number of bodies (measured in
+    # benchmarks/bench_world_build.py). A body with a collider but no visual
+    # would be drawn a second time from its collider, so the two always travel
+    # together. Textured buildings keep a body each: a texture applies to a body.
+    kinds = {"box": pb.GEOM_BOX, "cylinder": pb.GEOM_CYLINDER, "sphere": pb.GEOM_SPHERE}
+
+    def shape_args(group: list[Part]) -> dict:
+        return {"shapeTypes": [kinds[p.shape] for p in group],
+                "radii": [p.size[0] if p.shape != "box" else 0.0 for p in group],
+                "halfExtents": [list(p.size) if p.shape == "box" else [0.0, 0.0, 0.0] for p in group],
+                "lengths": [p.size[1] if p.shape == "cylinder" else 0.0 for p in group]}
+
+    def frames(group: list[Part], kind: str) -> dict:
+        return {f"{kind}FramePositions": [list(p.position) for p in group],
+                f"{kind}FrameOrientations": [pb.getQuaternionFromEuler([0, 0, p.yaw]) for p in group]}
+
+    def cell(part: Part) -> tuple[float, float]:
+        return part.position[0] // 20.0, part.position[1] // 20.0
+
+    plain = sorted((p for p in layout.parts if p.texture < 0), key=cell)
+    bodies["static"] = []
+    for i in range(0, len(plain), MAX_COMPOUND_SHAPES):
+        group = plain[i:i + MAX_COMPOUND_SHAPES]
+        solid = [p for p in group if p.collide]
+        col = pb.createCollisionShapeArray(**shape_args(solid), **frames(solid, "collision"),
+                                           physicsClientId=client) if solid else -1
+        vis = pb.createVisualShapeArray(**shape_args(group), **frames(group, "visual"),
+                                        rgbaColors=[list(p.rgba) for p in group], physicsClientId=client)
+        bodies["static"].append(pb.createMultiBody(0, col, vis, [0, 0, 0], physicsClientId=client))
     for part in layout.parts:
-        if part.shape == "box":
-            vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=part.size, rgbaColor=part.rgba,
-                                       physicsClientId=client)
-            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=part.size,
-                                          physicsClientId=client) if part.collide else -1
-        elif part.shape == "cylinder":
-            vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=part.size[0], length=part.size[1],
-                                       rgbaColor=part.rgba, physicsClientId=client)
-            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=part.size[0], height=part.size[1],
-                                          physicsClientId=client) if part.collide else -1
-        else:
-            vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=part.size[0], rgbaColor=part.rgba,
-                                       physicsClientId=client)
-            col = pb.createCollisionShape(pb.GEOM_SPHERE, radius=part.size[0],
-                                          physicsClientId=client) if part.collide else -1
+        if part.texture < 0:
+            continue
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=part.size, physicsClientId=client)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=part.size, rgbaColor=part.rgba,
+                                   physicsClientId=client)
         body = pb.createMultiBody(0, col, vis, part.position,
                                   pb.getQuaternionFromEuler([0, 0, part.yaw]), physicsClientId=client)
-        if part.texture >= 0:
-            pb.changeVisualShape(body, -1, textureUniqueId=tex_ids[part.texture], physicsClientId=client)
+        pb.changeVisualShape(body, -1, textureUniqueId=tex_ids[part.texture], physicsClientId=client)
         bodies.setdefault(part.category, []).append(body)
     return bodies
