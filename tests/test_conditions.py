@@ -36,9 +36,11 @@ def test_sky_is_painted_and_never_white():
 
 def test_night_is_darker_and_noisier_than_clear():
     rgb, depth, hit, sin_el = _scene()
-    clear, _ = apply_camera_condition(rgb * 0.7, depth, hit, sin_el, CONDITIONS["clear"], np.random.default_rng(2))
-    night_in = rgb * CONDITIONS["night"].ambient
-    night, _ = apply_camera_condition(night_in, depth, hit, sin_el, CONDITIONS["night"], np.random.default_rng(2))
+    def shot(name: str, scene: np.ndarray) -> np.ndarray:
+        return apply_camera_condition(scene, depth, hit, sin_el, CONDITIONS[name], np.random.default_rng(2))[0]
+
+    clear = shot("clear", rgb * 0.7)
+    night = shot("night", rgb * CONDITIONS["night"].ambient)
     assert night.mean() < clear.mean()
     assert night[5:].astype(float).std() > clear[5:].astype(float).std()
 
