@@ -36,8 +36,10 @@ def test_sky_is_painted_and_never_white():
 
 def test_night_is_darker_and_noisier_than_clear():
     rgb, depth, hit, sin_el = _scene()
+
     def shot(name: str, scene: np.ndarray) -> np.ndarray:
-        return apply_camera_condition(scene, depth, hit, sin_el, CONDITIONS[name], np.random.default_rng(2))[0]
+        rng = np.random.default_rng(2)
+        return apply_camera_condition(scene, depth, hit, sin_el, CONDITIONS[name], rng)[0]
 
     clear = shot("clear", rgb * 0.7)
     night = shot("night", rgb * CONDITIONS["night"].ambient)
