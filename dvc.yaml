@@ -28,10 +28,30 @@ stages:
     metrics:
       - reports/simulate_metrics.json:
           cache: false
+  images:
+    cmd: python stages/images.py
+    deps:
+      - stages/images.py
+      - data/raw
+      - streetloc/params.py
+      - streetloc/conditions.py
+      - streetloc/pca25d.py
+      - streetloc/ihs.py
+      - streetloc/depth25d.py
+      - streetloc/images.py
+      - streetloc/plots.py
+      - streetloc/io.py
+    params:
+      - images
+    outs:
+      - data/images
+      - reports/images:
+          cache: false
 
 plots:
   - reports/simulate/city_map.png
   - reports/simulate/conditions.png
+  - reports/images/fig8_panel.png
   - reports/simulate/street_1.png
   - reports/simulate/street_2.png
   - reports/simulate/street_3.png

@@ -86,3 +86,20 @@ sim:
   solver_iterations: 10
   workers: 2                  # processes, one pybullet client each
   max_time_per_street_s: 400.0
+
+images:                       # PCA 2.5D images, IHS fusion, depth-to-2.5D (paper II-A, II-B)
+  axes: heading               # heading: levelled, robot-aligned | pca: the paper's principal axes
+  extent_m: 20.0              # image covers ±extent_m around the sensor (0.18 m pixels at 224 px)
+  height_max_m: 8.0           # channel 0: highest point, 0..height_max_m
+  density_max: 8              # channel 1: points per pixel, saturating
+  ground_band_m: 0.25         # ground plane fitted by PCA on points this close to it
+  ground_clearance_m: 0.05    # points at or below this height are removed
+  noise_filter: true          # the PCA noise filter (paper ref. [13])
+  noise_min_radius_m: 0.5
+  noise_spacing_factor: 6.0
+  noise_min_close: 2
+  noise_residual_factor: 3.0
+  fusion_mode: replace        # replace | blend the IHS intensity with depth
+  fusion_weight: 1.0          # blend weight of depth (blend mode)
+  depth_stride: 2             # depth pixels kept for depth-to-2.5D
+  workers: 2

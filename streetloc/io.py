@@ -20,6 +20,10 @@ import cv2
 import numpy as np
 
 
+class InputError(Exception):
+    """A stage input that is missing, empty or corrupt; the message names the file."""
+
+
 @contextlib.contextmanager
 def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield a temporary directory that replaces ``path`` on success only."""
@@ -74,10 +78,17 @@ def write_depth_png(path: Path, depth_m: np.ndarray) -> None:
         raise OSError(f"{path}: cannot write PNG")
 
 
+def read_rgb_png(path: Path) -> np.ndarray:
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"{path}: missing or not a readable image")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
 def read_depth_png(path: Path) -> np.ndarray:
     mm = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if mm is None or mm.dtype != np.uint16 or mm.ndim != 2:
-        raise ValueError(f"{path}: not a 16-bit single-channel depth PNG")
+        raise InputError(f"{path}: missing or not a 16-bit single-channel depth PNG")
     return mm.astype(np.float64) / 1000.0
 
 
@@ -94,10 +105,10 @@ def read_pcd(path: Path) -> np.ndarray:
     import open3d as o3d
 
     if not Path(path).is_file():
-        raise FileNotFoundError(f"{path}: point cloud file is missing")
-    pts = np.asarray(o3d.io.read_point_cloud(str(path)).points)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"{path}: not a readable point cloud")
+        raise InputError(f"{path}: point cloud file is missing")
+    pts = np.asarray(o3d.io.read_point_cloud(str(path), format="pcd").points)
+    if pts.ndim != 2 or pts.shape[1] != 3 or not np.isfinite(pts).all():
+        raise InputError(f"{path}: not a readable point cloud")
     return pts
 
 

@@ -154,6 +154,27 @@ class SimParams:
 
 
 @dataclass(frozen=True)
+class ImagesParams:
+    """The ``images`` stage: PCA 2.5D images, IHS fusion, depth-to-2.5D (paper II-A, II-B)."""
+
+    axes: str = _choice("heading", ("heading", "pca"))
+    extent_m: float = _num(20.0, 2.0, 100.0)
+    height_max_m: float = _num(8.0, 0.5, 50.0)
+    density_max: int = _num(8, 1, 255)
+    ground_band_m: float = _num(0.25, 0.02, 2.0)
+    ground_clearance_m: float = _num(0.05, 0.0, 1.0)
+    noise_filter: bool = True
+    noise_min_radius_m: float = _num(0.5, 0.01, 10.0)
+    noise_spacing_factor: float = _num(6.0, 0.5, 100.0)
+    noise_min_close: int = _num(2, 1, 8)
+    noise_residual_factor: float = _num(3.0, 0.1, 100.0)
+    fusion_mode: str = _choice("replace", ("replace", "blend"))
+    fusion_weight: float = _num(1.0, 0.0, 1.0)
+    depth_stride: int = _num(2, 1, 16)
+    workers: int = _num(2, 1, 64)
+
+
+@dataclass(frozen=True)
 class Params:
     world: WorldParams = field(default_factory=WorldParams)
     robot: RobotParams = field(default_factory=RobotParams)
@@ -162,6 +183,7 @@ class Params:
     controller: ControllerParams = field(default_factory=ControllerParams)
     drives: DrivesParams = field(default_factory=DrivesParams)
     sim: SimParams = field(default_factory=SimParams)
+    images: ImagesParams = field(default_factory=ImagesParams)
 
 
 def _type_name(tp: Any) -> str:

@@ -88,3 +88,20 @@ sim:
   solver_iterations: 10
   workers: 2                  # processes, one pybullet client each
   max_time_per_street_s: 120.0
+
+images:
+  axes: heading
+  extent_m: 20.0
+  height_max_m: 8.0
+  density_max: 8
+  ground_band_m: 0.25
+  ground_clearance_m: 0.05
+  noise_filter: true
+  noise_min_radius_m: 0.5
+  noise_spacing_factor: 6.0
+  noise_min_close: 2
+  noise_residual_factor: 3.0
+  fusion_mode: replace
+  fusion_weight: 1.0
+  depth_stride: 1
+  workers: 2

@@ -93,3 +93,37 @@ def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
 def test_metrics_diff_is_readable(clone: Path):
     proc = _run(["dvc", "metrics", "show", "--json"], clone)
     assert "min_street_coverage" in proc.stdout
+
+
+def test_images_are_aligned_with_the_poses(clone: Path):
+    from PIL import Image
+
+    for drive in ("map", "query"):
+        poses = pd.read_csv(clone / "data" / "raw" / drive / "poses.csv")
+        index = pd.read_csv(clone / "data" / "images" / drive / "index.csv")
+        assert index["frame"].tolist() == poses["frame"].tolist()
+        for kind in ("lidar25d", "lidar25d_fov", "fusion", "depth25d"):
+            files = sorted((clone / "data" / "images" / drive / kind).iterdir())
+            assert len(files) == len(poses)
+            img = Image.open(files[len(files) // 2])
+            assert img.size == (224, 224) and img.mode == "RGB"
+        assert (index["lidar25d_pixels"] > 50).all()
+    assert (clone / "reports" / "images" / "fig8_panel.png").stat().st_size > 10_000
+
+
+def test_images_stage_rejects_a_corrupt_point_cloud(clone: Path, tmp_path: Path):
+    work = tmp_path / "work"
+    shutil.copytree(clone / "data" / "raw", work / "data" / "raw")
+    shutil.copy(clone / "params.yaml", work / "params.yaml")
+    bad = work / "data" / "raw" / "map" / "lidar" / "000003.pcd"
+    bad.write_bytes(b"not a point cloud\n")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "images.py")], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1
+    assert "data/raw/map/lidar/000003.pcd" in proc.stderr.strip().splitlines()[-1]
+    assert not (work / "data" / "images").exists()
+    bad.write_bytes(b"")
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "images.py")], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1 and "000003.pcd" in proc.stderr

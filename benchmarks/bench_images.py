@@ -1,0 +1,81 @@
+"""Benchmark of the ``images`` transforms (prints figures; not a test).
+
+Per-frame time of each transform on one core, medians over recorded frames of
+the map drive (``data/raw/map`` must exist: run ``dvc repro simulate``):
+
+    python benchmarks/bench_images.py [--frames 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from streetloc.depth25d import depth_to_25d_image, lidar_in_camera_view
+from streetloc.ihs import fuse_rgbd
+from streetloc.images import image_specs, load_frame
+from streetloc.params import load_params
+from streetloc.pca25d import NoiseSpec, lidar_to_25d_image
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--raw", default="data/raw/map")
+    ap.add_argument("--frames", type=int, default=100)
+    args = ap.parse_args()
+    raw = Path(args.raw)
+    s = image_specs(load_params(args.params).images, json.loads((raw / "sensors.json").read_text()))
+    off = NoiseSpec(enabled=False)
+    n_total = sum(1 for _ in (raw / "lidar").iterdir())
+    frames = [load_frame(raw, f) for f in range(0, n_total, max(1, n_total // args.frames))][: args.frames]
+    view = replace(s.raster, forward=s.axes == "heading")
+    cases = {
+        f"LiDAR scan -> 2.5D ({s.axes}, noise filter off)":
+            lambda p, rgb, d: lidar_to_25d_image(p, s.axes, ground=s.ground, beams=s.beams, noise=off,
+                                                 raster=s.raster),
+        f"LiDAR scan -> 2.5D ({s.axes}, noise filter on)":
+            lambda p, rgb, d: lidar_to_25d_image(p, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
+                                                 raster=s.raster),
+        "LiDAR scan -> 2.5D (pca, noise filter off)":
+            lambda p, rgb, d: lidar_to_25d_image(p, "pca", ground=s.ground, beams=s.beams, noise=off,
+                                                 raster=s.raster),
+        "PCA noise filter alone (the difference)": None,
+        "IHS fusion 224x224":
+            lambda p, rgb, d: fuse_rgbd(rgb, d, depth_min_m=s.camera.depth_min_m,
+                                        depth_max_m=s.camera.depth_max_m, mode=s.fusion_mode,
+                                        weight=s.fusion_weight),
+        f"depth -> 2.5D (stride {s.depth_stride}, noise filter on)":
+            lambda p, rgb, d: depth_to_25d_image(d, s.camera, s.axes, ground=s.ground, noise=s.noise,
+                                                 raster=view, stride=s.depth_stride),
+        "LiDAR cut to camera view -> 2.5D":
+            lambda p, rgb, d: lidar_to_25d_image(lidar_in_camera_view(p, s.camera), s.axes, ground=s.ground,
+                                                 beams=s.beams, noise=s.noise, raster=view),
+    }
+    medians = {}
+    for name, fn in cases.items():
+        if fn is None:
+            continue
+        times = []
+        for p, rgb, d in frames:
+            t0 = time.perf_counter()
+            fn(p, rgb, d)
+            times.append(time.perf_counter() - t0)
+        medians[name] = statistics.median(times) * 1000
+    on = next(k for k in medians if "noise filter on" in k and k.startswith("LiDAR scan"))
+    offk = next(k for k in medians if "noise filter off" in k and s.axes in k)
+    medians["PCA noise filter alone (the difference)"] = medians[on] - medians[offk]
+    mean_pts = statistics.mean(len(p) for p, _, _ in frames)
+    print(f"images transforms, one core, median ms per frame over {len(frames)} frames "
+          f"({mean_pts:.0f} LiDAR points on average):")
+    for name in cases:
+        print(f"  {name:<48s} {medians[name]:7.2f} ms")
+    print("  goals: scan -> 2.5D <= 2 ms, fusion <= 2 ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,168 @@
+"""The ``images`` stage's logic: every recorded frame → the images the CNN reads.
+
+Per drive, under ``<out>/<drive>/``: ``lidar25d/`` (PCA 2.5D image of the full
+scan), ``lidar25d_fov/`` (the scan cut to the camera's view and depth range),
+``fusion/`` (IHS RGB-D fusion), ``depth25d/`` (the depth image as a 2.5D
+image) and ``index.csv``, one row per frame of ``poses.csv``. Frames are
+independent and are processed in ``images.workers`` processes; each writes
+its own files, so the output does not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+from dataclasses import dataclass, replace
+from functools import partial
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from streetloc.depth25d import CameraModel, depth_to_25d_image, lidar_in_camera_view
+from streetloc.ihs import fuse_rgbd
+from streetloc.io import InputError, atomic_write_text, read_depth_png, read_pcd, read_rgb_png, write_rgb_png
+from streetloc.params import ImagesParams
+from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lidar_to_25d_image
+
+log = logging.getLogger("streetloc.images")
+KINDS = ("lidar25d", "lidar25d_fov", "fusion", "depth25d")
+DRIVES = ("map", "query")
+
+
+@dataclass(frozen=True)
+class ImageSpecs:
+    """Everything a frame's transforms need, from params and the drive's ``sensors.json``."""
+
+    axes: str
+    ground: GroundSpec
+    noise: NoiseSpec
+    raster: RasterSpec
+    beams: BeamPattern
+    camera: CameraModel
+    fusion_mode: str
+    fusion_weight: float
+    depth_stride: int
+
+
+def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
+    lidar = sensors["lidar"]
+    return ImageSpecs(
+        axes=p.axes,
+        ground=GroundSpec(sensors["base_height_m"] + lidar["mount_xyz_base"][2], p.ground_band_m,
+                          p.ground_clearance_m),
+        noise=NoiseSpec(p.noise_filter, p.noise_min_radius_m, p.noise_spacing_factor, p.noise_min_close,
+                        p.noise_residual_factor),
+        raster=RasterSpec(224, p.extent_m, p.height_max_m, p.density_max, lidar["max_range_m"]),
+        beams=BeamPattern(tuple(lidar["elevation_deg"]), lidar["azimuth_steps"]),
+        camera=CameraModel.from_sensors(sensors),
+        fusion_mode=p.fusion_mode,
+        fusion_weight=p.fusion_weight,
+        depth_stride=p.depth_stride,
+    )
+
+
+def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: ImageSpecs
+                 ) -> dict[str, np.ndarray]:
+    """The four images of one frame."""
+    fov = lidar_in_camera_view(points, s.camera)
+    blank = np.zeros((s.raster.size_px, s.raster.size_px, 3), np.uint8)
+    # The camera's wedge fills a forward-looking image (heading axes only: the
+    # paper's PCA axes centre every scan on its centroid).
+    view = replace(s.raster, forward=s.axes == "heading")
+    return {
+        "lidar25d": lidar_to_25d_image(points, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
+                                       raster=s.raster),
+        "lidar25d_fov": lidar_to_25d_image(fov, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
+                                           raster=view) if len(fov) else blank,
+        "fusion": fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m, depth_max_m=s.camera.depth_max_m,
+                            mode=s.fusion_mode, weight=s.fusion_weight, size_px=s.raster.size_px),
+        "depth25d": depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise,
+                                       raster=view, stride=s.depth_stride)
+        if (depth_m > 0).any() else blank,
+    }
+
+
+def load_frame(raw_drive: Path, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    name = f"{frame:06d}"
+    points = read_pcd(raw_drive / "lidar" / f"{name}.pcd")
+    if len(points) == 0:
+        raise InputError(f"{raw_drive / 'lidar' / f'{name}.pcd'}: empty or corrupt point cloud")
+    rgb = read_rgb_png(raw_drive / "rgb" / f"{name}.png")
+    return points, rgb, read_depth_png(raw_drive / "depth" / f"{name}.png")
+
+
+def _process(frame: int, raw_drive: Path, out_drive: Path, specs: ImageSpecs) -> dict:
+    points, rgb, depth = load_frame(raw_drive, frame)
+    images = frame_images(points, rgb, depth, specs)
+    name = f"{frame:06d}.png"
+    for kind, img in images.items():
+        write_rgb_png(out_drive / kind / name, img)
+    return {"frame": frame, "lidar_points": len(points),
+            **{f"{k}_pixels": int((img.any(axis=2)).sum()) for k, img in images.items()}}
+
+
+def read_drive_inputs(raw_drive: Path) -> tuple[pd.DataFrame, dict]:
+    for name in ("poses.csv", "sensors.json"):
+        if not (raw_drive / name).is_file():
+            raise InputError(f"{raw_drive / name}: missing (run the simulate stage first)")
+    try:
+        poses = pd.read_csv(raw_drive / "poses.csv")
+        sensors = json.loads((raw_drive / "sensors.json").read_text())
+    except (ValueError, json.JSONDecodeError) as exc:
+        raise InputError(f"{raw_drive}: unreadable poses.csv or sensors.json ({exc})") from exc
+    if "frame" not in poses.columns:
+        raise InputError(f"{raw_drive / 'poses.csv'}: no 'frame' column")
+    return poses, sensors
+
+
+def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams) -> pd.DataFrame:
+    """All frames of one drive; returns the index table aligned with ``poses.csv``."""
+    poses, sensors = read_drive_inputs(raw_drive)
+    specs = image_specs(p, sensors)
+    for kind in KINDS:
+        (out_drive / kind).mkdir(parents=True, exist_ok=True)
+    frames = poses["frame"].astype(int).tolist()
+    work = partial(_process, raw_drive=raw_drive, out_drive=out_drive, specs=specs)
+    desc = f"images {raw_drive.name}"
+    if p.workers <= 1:
+        rows = [work(f) for f in tqdm(frames, desc=desc, unit="frame", disable=None)]
+    else:
+        with mp.get_context("spawn").Pool(p.workers) as pool:
+            rows = list(tqdm(pool.imap(work, frames, chunksize=16), total=len(frames), desc=desc,
+                             unit="frame", disable=None))
+    stats = pd.DataFrame(rows)
+    index = poses[["frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition"]].copy()
+    for kind in KINDS:
+        index[kind] = [f"{kind}/{f:06d}.png" for f in frames]
+    index = index.merge(stats, on="frame", how="left")
+    atomic_write_text(out_drive / "index.csv", index.to_csv(index=False, float_format="%.6f"))
+    return index
+
+
+def make_images(raw_dir: Path, out_dir: Path, p: ImagesParams) -> dict[str, pd.DataFrame]:
+    return {d: make_drive_images(raw_dir / d, out_dir / d, p) for d in DRIVES}
+
+
+def run_images_stage(p: ImagesParams, raw_dir: Path, out_dir: Path, reports_dir: Path) -> None:
+    """Everything the ``images`` stage writes, each output replaced atomically."""
+    from streetloc.io import atomic_dir
+    from streetloc.plots import fig8_panel
+
+    with atomic_dir(out_dir) as tmp_out:
+        indexes = make_images(raw_dir, tmp_out, p)
+        with atomic_dir(reports_dir) as tmp_reports:
+            idx = indexes["map"]
+            rows = []
+            for street in sorted(idx["street"].unique()):
+                sub = idx[idx["street"] == street]
+                row = sub.iloc[len(sub) // 2]
+                frame = int(row["frame"])
+                _, rgb, depth = load_frame(raw_dir / "map", frame)
+                imgs = {k: cv2.cvtColor(cv2.imread(str(tmp_out / "map" / row[k])), cv2.COLOR_BGR2RGB)
+                        for k in KINDS}
+                rows.append((f"Street {street}: {row['street_name']} (frame {frame})", rgb, depth, imgs))
+            fig8_panel(rows, tmp_reports / "fig8_panel.png")
