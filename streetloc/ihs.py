@@ -23,20 +23,23 @@ def rgb_to_ihs(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Eq. 5: θ = arccos(½[(R−G)+(R−B)] / √((R−G)² + (R−B)(G−B))); eq. 4: H = θ
     if B ≤ G else 360° − θ; eq. 6: S = 1 − 3·min(R,G,B)/(R+G+B); eq. 7:
     I = (R+G+B)/3. Greys (θ undefined) get H = 0, S = 0; black I = S = 0.
+    Computes in float32 for float32 input, float64 otherwise.
     """
-    rgb = np.asarray(rgb, dtype=np.float64)
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.float32:
+        rgb = rgb.astype(np.float64)
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     total = r + g + b
-    intensity = total / 3.0
+    intensity = total / 3
     num = 0.5 * ((r - g) + (r - b))
     den = np.sqrt((r - g) ** 2 + (r - b) * (g - b))
-    grey = den <= 1e-12
-    theta = np.degrees(np.arccos(np.clip(num / np.where(grey, 1.0, den), -1.0, 1.0)))
-    hue = np.where(b <= g, theta, 360.0 - theta)
-    hue = np.where(grey, 0.0, hue % 360.0)
+    grey = den <= (1e-6 if rgb.dtype == np.float32 else 1e-12)
+    theta = np.degrees(np.arccos(np.clip(num / np.where(grey, 1, den), -1, 1)))
+    hue = np.where(b <= g, theta, 360 - theta)
+    hue = np.where(grey | (hue >= 360), 0, hue).astype(rgb.dtype)  # 360° is 0°
     darkest = np.minimum(np.minimum(r, g), b)
-    sat = np.where(total > 0, 1.0 - 3.0 * darkest / np.where(total > 0, total, 1.0), 0.0)
-    sat = np.where(grey, 0.0, sat)
+    sat = 1 - 3 * darkest / np.where(total > 0, total, 1)
+    sat = np.where(grey | (total <= 0), 0, sat).astype(rgb.dtype)
     return intensity, hue, sat
 
 
@@ -48,20 +51,22 @@ def ihs_to_rgb(intensity: np.ndarray, hue_deg: np.ndarray, sat: np.ndarray) -> n
     I(1 − S), its first channel I(1 + S·cos h / cos(60° − h)), and the second
     3I minus the other two.
     """
-    i = np.asarray(intensity, dtype=np.float64)
-    h = np.asarray(hue_deg, dtype=np.float64) % 360.0
-    s = np.asarray(sat, dtype=np.float64)
-    sector = np.minimum((h // 120.0).astype(np.int64), 2)
-    hr = np.radians(h - 120.0 * sector)
-    low = i * (1.0 - s)
-    high = i * (1.0 + s * np.cos(hr) / np.cos(np.radians(60.0) - hr))
-    mid = 3.0 * i - (low + high)
-    out = np.empty(i.shape + (3,))
-    # (first, second, third) channel of each sector: RG → (R, G, B), GB → (G, B, R), BR → (B, R, G)
-    for k, (first, second, third) in enumerate(((0, 1, 2), (1, 2, 0), (2, 0, 1))):
-        m = sector == k
-        out[..., first][m], out[..., second][m], out[..., third][m] = high[m], mid[m], low[m]
-    return out
+    i = np.asarray(intensity)
+    dtype = np.float32 if i.dtype == np.float32 else np.float64
+    i = i.astype(dtype, copy=False)
+    h = np.asarray(hue_deg, dtype=dtype)
+    h = h - 360 * np.floor(h / 360)
+    s = np.asarray(sat, dtype=dtype)
+    gb = ((h >= 120) & (h < 240)).astype(dtype)
+    br = (h >= 240).astype(dtype)
+    rg = 1 - gb - br
+    hr = np.radians(h - dtype(120) * gb - dtype(240) * br)
+    low = i * (1 - s)
+    high = i * (1 + s * np.cos(hr) / np.cos(dtype(np.pi / 3) - hr))
+    mid = 3 * i - (low + high)
+    # Sector RG → (R, G, B) = (high, mid, low); GB → (low, high, mid); BR → (mid, low, high).
+    return np.stack([high * rg + low * gb + mid * br, mid * rg + high * gb + low * br,
+                     low * rg + mid * gb + high * br], axis=-1)
 
 
 def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float = 0.4,
@@ -72,13 +77,13 @@ def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float 
         raise ValueError(f"mode must be one of {FUSION_MODES}, got {mode!r}")
     if rgb_uint8.shape[:2] != depth_m.shape:
         raise ValueError(f"RGB {rgb_uint8.shape[:2]} and depth {depth_m.shape} differ in size")
-    intensity, hue, sat = rgb_to_ihs(rgb_uint8 / 255.0)
+    intensity, hue, sat = rgb_to_ihs(rgb_uint8.astype(np.float32) / np.float32(255))
     has_depth = depth_m > 0
-    near_bright = 1.0 - np.clip((depth_m - depth_min_m) / (depth_max_m - depth_min_m), 0.0, 1.0)
+    near_bright = 1 - np.clip((depth_m.astype(np.float32) - depth_min_m) / (depth_max_m - depth_min_m), 0, 1)
     w = 1.0 if mode == "replace" else weight
-    fused_i = np.where(has_depth, (1.0 - w) * intensity + w * near_bright, intensity)
-    out = np.clip(ihs_to_rgb(fused_i, hue, sat), 0.0, 1.0)
-    img = np.rint(out * 255.0).astype(np.uint8)
+    fused_i = np.where(has_depth, (1 - w) * intensity + w * near_bright, intensity).astype(np.float32)
+    out = np.clip(ihs_to_rgb(fused_i, hue, sat), 0, 1)
+    img = np.rint(out * 255).astype(np.uint8)
     if img.shape[:2] != (size_px, size_px):
         img = cv2.resize(img, (size_px, size_px), interpolation=cv2.INTER_AREA)
     return img

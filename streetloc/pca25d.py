@@ -113,6 +113,43 @@ def fit_ground(points: np.ndarray, g: GroundSpec) -> tuple[np.ndarray, float]:
     return normal, offset
 
 
+def _eigen3(a00, a11, a22, a01, a02, a12):
+    """Closed-form eigen-decomposition of symmetric 3×3 matrices given by their six
+    entries (arrays): (λ1, λ2, λ3) decreasing and the weakest eigenvector (x, y, z)."""
+    q = (a00 + a11 + a22) / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    d0, d1, d2 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1) / 6.0)
+    inv = 1.0 / np.where(p > 1e-30, p, 1.0)
+    b00, b11, b22, b01, b02, b12 = d0 * inv, d1 * inv, d2 * inv, a01 * inv, a02 * inv, a12 * inv
+    det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    phi = np.arccos(np.clip(det / 2.0, -1.0, 1.0)) / 3.0
+    l1 = q + 2.0 * p * np.cos(phi)
+    l3 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    l2 = 3.0 * q - l1 - l3
+    # The weakest eigenvector is orthogonal to the rows of (C − λ3·I): take the
+    # longest of the cross products of two of its rows.
+    m00, m11, m22 = a00 - l3, a11 - l3, a22 - l3
+    rows = ((m00, a01, a02), (a01, m11, a12), (a02, a12, m22))
+    best = best_norm = None
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        (ux, uy, uz), (vx, vy, vz) = rows[i], rows[j]
+        cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        norm = cx * cx + cy * cy + cz * cz
+        if best is None:
+            best, best_norm = [cx, cy, cz], norm
+        else:
+            take = norm > best_norm
+            best = [np.where(take, n, o) for n, o in zip((cx, cy, cz), best)]
+            best_norm = np.where(take, norm, best_norm)
+    length = np.sqrt(best_norm)
+    ok = length > 1e-30
+    inv_len = 1.0 / np.where(ok, length, 1.0)
+    e3 = (np.where(ok, best[0] * inv_len, 0.0), np.where(ok, best[1] * inv_len, 0.0),
+          np.where(ok, best[2] * inv_len, 1.0))
+    return (l1, l2, l3), e3
+
+
 def symmetric_eigen3(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues (…, 3), decreasing, and the weakest unit eigenvector (…, 3) of
     symmetric 3×3 matrices (…, 3, 3).
@@ -122,31 +159,9 @@ def symmetric_eigen3(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     which is most of a scan's budget; ``tests/test_pca25d.py`` checks it against
     ``numpy.linalg.eigh``.
     """
-    a00, a11, a22 = cov[..., 0, 0], cov[..., 1, 1], cov[..., 2, 2]
-    a01, a02, a12 = cov[..., 0, 1], cov[..., 0, 2], cov[..., 1, 2]
-    q = (a00 + a11 + a22) / 3.0
-    p1 = a01**2 + a02**2 + a12**2
-    p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
-    p = np.sqrt(p2 / 6.0)
-    safe = np.where(p > 1e-30, p, 1.0)
-    b00, b11, b22 = (a00 - q) / safe, (a11 - q) / safe, (a22 - q) / safe
-    b01, b02, b12 = a01 / safe, a02 / safe, a12 / safe
-    det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-    phi = np.arccos(np.clip(det / 2.0, -1.0, 1.0)) / 3.0
-    l1 = q + 2.0 * p * np.cos(phi)
-    l3 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-    l2 = 3.0 * q - l1 - l3
-    values = np.stack([l1, l2, l3], axis=-1)
-    # The weakest eigenvector is orthogonal to the rows of (C − λ3·I): take the
-    # longest cross product of two of its rows.
-    m = cov - l3[..., None, None] * np.eye(3)
-    crosses = np.stack([np.cross(m[..., 0, :], m[..., 1, :]), np.cross(m[..., 0, :], m[..., 2, :]),
-                        np.cross(m[..., 1, :], m[..., 2, :])], axis=-2)
-    norms = np.linalg.norm(crosses, axis=-1)
-    best = np.take_along_axis(crosses, np.argmax(norms, axis=-1)[..., None, None], axis=-2)[..., 0, :]
-    length = np.linalg.norm(best, axis=-1, keepdims=True)
-    e3 = np.where(length > 1e-30, best / np.where(length > 1e-30, length, 1.0), [0.0, 0.0, 1.0])
-    return values, e3
+    values, e3 = _eigen3(cov[..., 0, 0], cov[..., 1, 1], cov[..., 2, 2], cov[..., 0, 1], cov[..., 0, 2],
+                         cov[..., 1, 2])
+    return np.stack(values, axis=-1), np.stack(e3, axis=-1)
 
 
 def organise_scan(points: np.ndarray, elevations_deg: np.ndarray, azimuth_steps: int
@@ -200,24 +215,24 @@ def pca_noise_mask(grid: np.ndarray, valid: np.ndarray, angular_step_rad: float,
         nc %= cols
     else:
         inside &= (nc >= 0) & (nc < cols)
-    nidx = np.where(inside, nr * cols + nc, 0)
-    p = flat_grid[idx]
-    q = flat_grid[nidx]  # (m, 8, 3)
-    diff = q - p[:, None, :]
-    radius = np.maximum(spec.min_radius_m, spec.spacing_factor * np.sqrt((p * p).sum(1)) * angular_step_rad)
-    close = inside & flat_valid[nidx] & ((diff * diff).sum(2) < (radius * radius)[:, None])
-    n_close = close.sum(1)
+    nidx = np.where(inside, nr * cols + nc, 0).T  # (8, m): neighbour-major, for fast reductions
+    px, py, pz = (flat_grid[idx, k] for k in range(3))
+    qx, qy, qz = (flat_grid[nidx, k] for k in range(3))
+    radius = np.maximum(spec.min_radius_m, spec.spacing_factor * np.sqrt(px * px + py * py + pz * pz)
+                        * angular_step_rad)
+    dist2 = (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
+    close = inside.T & flat_valid[nidx] & (dist2 < radius * radius)
+    n_close = close.sum(0)
     keep = n_close >= spec.min_close
-    test = np.flatnonzero(n_close >= 3)
-    if len(test):
-        w = close[test, :, None]
-        qt = q[test]
-        centroid = (qt * w).sum(1) / n_close[test, None]
-        d = (qt - centroid[:, None, :]) * w
-        cov = np.einsum("mki,mkj->mij", d, d, optimize=False) / n_close[test, None, None]
-        values, e3 = symmetric_eigen3(cov)
-        residual = np.abs(((p[test] - centroid) * e3).sum(1))
-        keep[test] &= residual <= spec.residual_factor * np.sqrt(np.maximum(values[:, 0], 0.0))
+    w = close.astype(np.float64)
+    inv_n = 1.0 / np.maximum(n_close, 1)
+    cx, cy, cz = (qx * w).sum(0) * inv_n, (qy * w).sum(0) * inv_n, (qz * w).sum(0) * inv_n
+    dx, dy, dz = (qx - cx) * w, (qy - cy) * w, (qz - cz) * w
+    (l1, _, _), (ex, ey, ez) = _eigen3((dx * dx).sum(0) * inv_n, (dy * dy).sum(0) * inv_n,
+                                       (dz * dz).sum(0) * inv_n, (dx * dy).sum(0) * inv_n,
+                                       (dx * dz).sum(0) * inv_n, (dy * dz).sum(0) * inv_n)
+    residual = np.abs((px - cx) * ex + (py - cy) * ey + (pz - cz) * ez)
+    keep &= ~((n_close >= 3) & (residual > spec.residual_factor * np.sqrt(np.maximum(l1, 0.0))))
     out = np.zeros(rows * cols, bool)
     out[idx[keep]] = True
     return out.reshape(rows, cols)
