@@ -2,6 +2,7 @@
 
 Per drive, under ``<out>/<drive>/``: ``lidar25d/`` (PCA 2.5D image of the full
 scan), ``lidar25d_fov/`` (the scan cut to the camera's view and depth range),
+``lidar25d_fov_back/`` (the same for a camera facing backwards, in its own frame),
 ``fusion/`` (IHS RGB-D fusion), ``depth25d/`` (the depth image as a 2.5D
 image) and ``index.csv``, one row per frame of ``poses.csv``. Frames are
 independent and are processed in ``images.workers`` processes; each writes
@@ -29,7 +30,7 @@ from streetloc.params import ImagesParams
 from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lidar_to_25d_image
 
 log = logging.getLogger("streetloc.images")
-KINDS = ("lidar25d", "lidar25d_fov", "fusion", "depth25d")
+KINDS = ("lidar25d", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
 DRIVES = ("map", "query")
 
 
@@ -69,6 +70,9 @@ def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: Im
                  ) -> dict[str, np.ndarray]:
     """The four images of one frame."""
     fov = lidar_in_camera_view(points, s.camera)
+    # What a camera facing backwards would see, in its own frame: the database
+    # view for a query that drives the street the other way.
+    fov_back = lidar_in_camera_view(points * np.array([-1.0, -1.0, 1.0]), s.camera)
     blank = np.zeros((s.raster.size_px, s.raster.size_px, 3), np.uint8)
     # The camera's wedge fills a forward-looking image (heading axes only: the
     # paper's PCA axes centre every scan on its centroid).
@@ -78,6 +82,8 @@ def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: Im
                                        raster=s.raster),
         "lidar25d_fov": lidar_to_25d_image(fov, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
                                            raster=view) if len(fov) else blank,
+        "lidar25d_fov_back": lidar_to_25d_image(fov_back, s.axes, ground=s.ground, beams=s.beams,
+                                                noise=s.noise, raster=view) if len(fov_back) else blank,
         "fusion": fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m, depth_max_m=s.camera.depth_max_m,
                             mode=s.fusion_mode, weight=s.fusion_weight, size_px=s.raster.size_px),
         "depth25d": depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise,

@@ -175,6 +175,32 @@ class ImagesParams:
 
 
 @dataclass(frozen=True)
+class TrainParams:
+    """The ``train`` stage: the Table I CNN (paper II-K)."""
+
+    epochs: int = _num(4, 1, 1000)
+    batch_size: int = _num(128, 1, 4096)
+    learning_rate: float = _num(3e-4, 0.0, 10.0, lo_open=True)
+    momentum: float = _num(0.9, 0.0, 1.0)
+    labels: str = _choice("street", ("street", "place"))
+    place_m: float = _num(10.0, 0.5, 1000.0)
+    seed: int = _num(0, 0, 2**31 - 1)
+    threads: int = _num(2, 1, 64)
+    split_train_fraction: float = _num(0.7, 0.05, 0.95)
+    split_seed: int = _num(0, 0, 2**31 - 1)
+
+
+@dataclass(frozen=True)
+class LocalizeParams:
+    """The ``localize`` stage: CNN features + K-NN (paper II-D, eq. 8)."""
+
+    feature_layer: str = _choice("pool2", ("pool2", "fc"))
+    k: int = _num(1, 1, 100)
+    rotate_database: bool = True
+    batch_size: int = _num(64, 1, 4096)
+
+
+@dataclass(frozen=True)
 class Params:
     world: WorldParams = field(default_factory=WorldParams)
     robot: RobotParams = field(default_factory=RobotParams)
@@ -184,6 +210,8 @@ class Params:
     drives: DrivesParams = field(default_factory=DrivesParams)
     sim: SimParams = field(default_factory=SimParams)
     images: ImagesParams = field(default_factory=ImagesParams)
+    train: TrainParams = field(default_factory=TrainParams)
+    localize: LocalizeParams = field(default_factory=LocalizeParams)
 
 
 def _type_name(tp: Any) -> str:

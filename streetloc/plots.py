@@ -141,3 +141,55 @@ def fig8_panel(rows: list, path: Path) -> None:
         ax_row[0].set_ylabel(label, fontsize=7)
     fig.tight_layout()
     _save(fig, path)
+
+
+def confusion_figure(tables: dict, path: Path) -> None:
+    """Street confusion matrix (rows: true street, columns: predicted) per mode."""
+    fig, axes = plt.subplots(1, len(tables), figsize=(3.0 * len(tables), 3.2), squeeze=False)
+    for ax, (mode, t) in zip(axes[0], tables.items()):
+        streets = sorted(set(t["true_street"]) | set(t["pred_street"]))
+        m = pd.crosstab(t["true_street"], t["pred_street"]).reindex(index=streets, columns=streets,
+                                                                      fill_value=0).to_numpy()
+        ax.imshow(m, cmap="Blues")
+        for i in range(len(streets)):
+            for j in range(len(streets)):
+                ax.text(j, i, str(m[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if m[i, j] > m.max() / 2 else "black")
+        ax.set_xticks(range(len(streets)), streets)
+        ax.set_yticks(range(len(streets)), streets)
+        acc = (t["true_street"] == t["pred_street"]).mean()
+        ax.set_title(f"{mode} ({acc:.1%})", fontsize=9)
+        ax.set_xlabel("predicted street")
+    axes[0][0].set_ylabel("true street")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def trajectory_map_figure(layout: CityLayout, tables: dict, path: Path) -> None:
+    """Per mode: true query positions (grey) and the estimates coloured by their error."""
+    fig, axes = plt.subplots(1, len(tables), figsize=(3.6 * len(tables), 3.9), squeeze=False)
+    for ax, (mode, t) in zip(axes[0], tables.items()):
+        draw_city(ax, layout)
+        for text in list(ax.texts):
+            text.remove()
+        ax.scatter(t["true_x"], t["true_y"], s=1, c="0.5")
+        sc = ax.scatter(t["pred_x"], t["pred_y"], s=2, c=np.clip(t["error_m"], 0, 20), cmap="turbo",
+                        vmin=0, vmax=20)
+        ax.set_title(f"{mode}: mean error {t['error_m'].mean():.2f} m", fontsize=9)
+    fig.colorbar(sc, ax=axes[0].tolist(), fraction=0.02, label="error [m] (clipped at 20)")
+    _save(fig, path)
+
+
+def error_cdf_figure(tables: dict, path: Path) -> None:
+    """Cumulative distribution of the position error per mode."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for mode, t in tables.items():
+        e = np.sort(t["error_m"].to_numpy())
+        ax.plot(e, np.arange(1, len(e) + 1) / len(e), label=mode)
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.set_xlabel("position error [m]")
+    ax.set_ylabel("fraction of queries")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)

@@ -105,3 +105,21 @@ images:
   fusion_weight: 1.0
   depth_stride: 1
   workers: 2
+
+train:                        # the Table I CNN (paper II-K)
+  epochs: 2
+  batch_size: 16
+  learning_rate: 0.0003
+  momentum: 0.9
+  labels: street              # street (the paper) | place (segments of place_m along each street)
+  place_m: 10.0
+  seed: 0
+  threads: 2                  # fixed torch thread count (determinism)
+  split_train_fraction: 0.7   # the random70 protocol: the paper's 70/30 split of the map drive
+  split_seed: 0
+
+localize:                     # CNN features + K-NN (paper II-D)
+  feature_layer: pool2        # pool2 (6272-d) | fc
+  k: 1
+  rotate_database: true       # database also holds each map view turned round (streets driven both ways)
+  batch_size: 64

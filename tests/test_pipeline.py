@@ -127,3 +127,42 @@ def test_images_stage_rejects_a_corrupt_point_cloud(clone: Path, tmp_path: Path)
     proc = subprocess.run([sys.executable, str(ROOT / "stages" / "images.py")], cwd=work, env=env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1 and "000003.pcd" in proc.stderr
+
+
+METRIC_KEYS = {"n_queries", "street_accuracy", "macro_f1", "paper_mse", "med_m", "mse_m2", "median_m",
+               "p95_m", "recall1_5m", "recall1_10m", "recall1_25m", "success_2m"}
+
+
+def _tum(path: Path) -> list[list[str]]:
+    return [ln.split() for ln in path.read_text().splitlines() if not ln.startswith("#")]
+
+
+def test_metrics_cover_every_mode_and_protocol(clone: Path):
+    metrics = json.loads((clone / "reports" / "metrics.json").read_text())
+    assert set(metrics) == {"drives", "random70"}
+    for protocol, modes in metrics.items():
+        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle"}
+        for mode, values in modes.items():
+            assert set(values) == METRIC_KEYS, (protocol, mode)
+            assert values["n_queries"] > 0 and 0.0 <= values["street_accuracy"] <= 1.0
+    # The oracle is the floor of the mean error.
+    drives = metrics["drives"]
+    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives)
+    report = (clone / "reports" / "report.md").read_text()
+    assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
+
+
+def test_trajectories_share_the_query_timestamps(clone: Path):
+    import numpy as np
+
+    gt = _tum(clone / "data" / "raw" / "query" / "groundtruth.tum")
+    for mode in ("paper", "lidar", "rgbd", "depth25d", "oracle"):
+        est = _tum(clone / "reports" / "trajectories" / f"{mode}.tum")
+        assert [row[0] for row in est] == [row[0] for row in gt] and all(len(row) == 8 for row in est)
+    # Translation errors computed from the two TUM files (as evo_ape would, no alignment)
+    # are the per-query errors of the localize stage.
+    table = pd.read_csv(clone / "reports" / "queries" / "drives_lidar.csv")
+    est_rows = _tum(clone / "reports" / "trajectories" / "lidar.tum")
+    est = np.array([[float(v) for v in row[1:3]] for row in est_rows])
+    ref = np.array([[float(v) for v in row[1:3]] for row in gt])
+    np.testing.assert_allclose(np.linalg.norm(est - ref, axis=1), table["error_m"], atol=1e-5)
