@@ -120,4 +120,5 @@ localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
   k: 1
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
+  pca_dims: 128               # features projected on their leading principal components (0: off)
   batch_size: 64

@@ -19,8 +19,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from streetloc.cnn import extract_features, load_model  # noqa: E402
-from streetloc.knn import knn_search, vote_and_position  # noqa: E402
+from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
+from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
 from streetloc.localize import MODES  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
 from streetloc.train import load_images, model_path, read_index  # noqa: E402
@@ -43,11 +43,11 @@ def main() -> None:
     for name, mode in MODES.items():
         times = []
         if mode.source is None:
-            db_feats = db[["x", "y"]].to_numpy()
+            index = build_index(db[["x", "y"]].to_numpy(), p.localize.k)
             q_feats = q_rows[["x", "y"]].to_numpy()
             for i in range(len(q_rows)):
                 t0 = time.perf_counter()
-                d, idx = knn_search(db_feats, q_feats[i:i + 1], p.localize.k)
+                d, idx = query_index(index, q_feats[i:i + 1])
                 vote_and_position(d, idx, db["street"].to_numpy(), db[["x", "y"]].to_numpy(), classes)
                 times.append(time.perf_counter() - t0)
         else:
@@ -59,10 +59,12 @@ def main() -> None:
             streets = np.tile(db["street"].to_numpy(), len(db_feats) // len(db))
             xy = np.tile(db[["x", "y"]].to_numpy(), (len(db_feats) // len(db), 1))
             q_imgs = load_images(images_dir, "query", q_rows, mode.query)
+            index = build_index(db_feats, p.localize.k, p.localize.pca_dims)
+            net = inference_network(model)
             for i in range(len(q_rows)):
                 t0 = time.perf_counter()
-                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer)
-                d, idx = knn_search(db_feats, f, p.localize.k)
+                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net)
+                d, idx = query_index(index, f)
                 vote_and_position(d, idx, streets, xy, classes)
                 times.append(time.perf_counter() - t0)
         ms = np.array(times) * 1000

@@ -2,20 +2,49 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+from sklearn.decomposition import PCA
 from sklearn.neighbors import NearestNeighbors
 
 
-def knn_search(database: np.ndarray, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Euclidean (eq. 8) k nearest database rows of each query: (distances, indices), (q, k).
+@dataclass(frozen=True)
+class FeatureIndex:
+    projection: PCA | None
+    neighbours: NearestNeighbors
 
-    Brute force over a float32 matrix product: for a few thousand database rows
-    it beats the trees in high dimension (6272-d pool2 features).
+
+def build_index(database: np.ndarray, k: int, pca_dims: int = 0, seed: int = 0) -> FeatureIndex:
+    """A Euclidean (eq. 8) k-NN index over the database rows, built once.
+
+    With ``pca_dims`` > 0 the rows are first projected onto their leading
+    principal components (fitted on the database): a single query then reads
+    a few hundred numbers per database row instead of 6272, which is what
+    makes it fast (the search is memory-bound). The search itself is brute
+    force over float32: in this many dimensions the trees do not prune.
     """
-    nn = NearestNeighbors(n_neighbors=min(k, len(database)), algorithm="brute", metric="euclidean")
-    nn.fit(database.astype(np.float32))
-    dist, idx = nn.kneighbors(queries.astype(np.float32))
-    return dist, idx
+    data = np.asarray(database, dtype=np.float32)
+    projection = None
+    if 0 < pca_dims < min(data.shape):
+        projection = PCA(n_components=pca_dims, svd_solver="randomized", random_state=seed).fit(data)
+        data = projection.transform(data).astype(np.float32)
+    nn = NearestNeighbors(n_neighbors=min(k, len(data)), algorithm="brute", metric="euclidean")
+    return FeatureIndex(projection, nn.fit(data))
+
+
+def query_index(index: FeatureIndex, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distances, indices), each (q, k), of the queries' nearest database rows."""
+    q = np.asarray(queries, dtype=np.float32)
+    if index.projection is not None:
+        q = index.projection.transform(q).astype(np.float32)
+    return index.neighbours.kneighbors(q)
+
+
+def knn_search(database: np.ndarray, queries: np.ndarray, k: int, pca_dims: int = 0,
+               seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Build the index and query it in one go."""
+    return query_index(build_index(database, k, pca_dims, seed), queries)
 
 
 def vote_and_position(dist: np.ndarray, idx: np.ndarray, db_labels: np.ndarray, db_xy: np.ndarray,

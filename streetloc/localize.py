@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from streetloc.cnn import extract_features, load_model, set_deterministic
+from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
 from streetloc.io import InputError, atomic_dir, atomic_write_text, tum_lines
 from streetloc.knn import knn_search, vote_and_position
 from streetloc.params import LocalizeParams, TrainParams
@@ -74,18 +74,19 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_drive: str, queries: pd.DataF
         dist, idx = knn_search(db_xy, q_xy, p.k)
     else:
         model, _, _ = load_model(model_file)
+        net = inference_network(model)
         db_imgs = load_images(images_dir, db_drive, db, mode.database)
-        feats = [extract_features(model, db_imgs, p.feature_layer, p.batch_size)]
+        feats = [extract_features(model, db_imgs, p.feature_layer, p.batch_size, net)]
         if p.rotate_database and mode.database_back is not None:
             back = (np.ascontiguousarray(db_imgs[:, ::-1, ::-1]) if mode.database_back == "rot180"
                     else load_images(images_dir, db_drive, db, mode.database_back))
-            feats.append(extract_features(model, back, p.feature_layer, p.batch_size))
+            feats.append(extract_features(model, back, p.feature_layer, p.batch_size, net))
             db_xy, db_street, db_frame = np.tile(db_xy, (2, 1)), np.tile(db_street, 2), np.tile(db_frame, 2)
             db_yaw = np.concatenate([db_yaw, _wrap(db_yaw + math.pi)])
             turned = np.concatenate([turned, np.ones(len(db), bool)])
         q_imgs = load_images(images_dir, q_drive, queries, mode.query)
-        q_feats = extract_features(model, q_imgs, p.feature_layer, p.batch_size)
-        dist, idx = knn_search(np.concatenate(feats), q_feats, p.k)
+        q_feats = extract_features(model, q_imgs, p.feature_layer, p.batch_size, net)
+        dist, idx = knn_search(np.concatenate(feats), q_feats, p.k, p.pca_dims)
     classes = np.unique(db["street"].to_numpy())
     pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
     top = idx[:, 0]

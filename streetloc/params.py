@@ -197,6 +197,7 @@ class LocalizeParams:
     feature_layer: str = _choice("pool2", ("pool2", "fc"))
     k: int = _num(1, 1, 100)
     rotate_database: bool = True
+    pca_dims: int = _num(128, 0, 6272)
     batch_size: int = _num(64, 1, 4096)
 
 
