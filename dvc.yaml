@@ -78,6 +78,8 @@ stages:
       - streetloc/protocols.py
       - streetloc/train.py
       - streetloc/localize.py
+      - streetloc/scancontext.py
+      - streetloc/refine.py
       - streetloc/io.py
     params:
       - localize
@@ -99,6 +101,8 @@ stages:
       - streetloc/conditions.py
       - streetloc/evaluate.py
       - streetloc/localize.py
+      - streetloc/scancontext.py
+      - streetloc/refine.py
       - streetloc/metrics.py
       - streetloc/protocols.py
       - streetloc/plots.py
@@ -114,12 +118,81 @@ stages:
     metrics:
       - reports/metrics.json:
           cache: false
+  robustness:
+    foreach: ${robustness.variants}
+    do:
+      cmd: python stages/robustness.py ${item}
+      deps:
+        - stages/robustness.py
+        - data/raw/map
+        - data/images/map
+        - models
+        - streetloc/params.py
+        - streetloc/conditions.py
+        - streetloc/world.py
+        - streetloc/robot.py
+        - streetloc/sensors.py
+        - streetloc/controller.py
+        - streetloc/drive.py
+        - streetloc/simulate.py
+        - streetloc/pca25d.py
+        - streetloc/ihs.py
+        - streetloc/depth25d.py
+        - streetloc/images.py
+        - streetloc/cnn.py
+        - streetloc/knn.py
+        - streetloc/protocols.py
+        - streetloc/train.py
+        - streetloc/localize.py
+        - streetloc/scancontext.py
+        - streetloc/refine.py
+        - streetloc/metrics.py
+        - streetloc/evaluate.py
+        - streetloc/robustness.py
+        - streetloc/io.py
+      params:
+        - world
+        - robot
+        - lidar
+        - camera
+        - controller
+        - drives.query
+        - sim
+        - images
+        - localize
+        - train.seed
+        - train.threads
+      outs:
+        - data/robustness/${item}
+      metrics:
+        - reports/robustness/${item}.json:
+            cache: false
+  robustness_summary:
+    cmd: python stages/robustness_summary.py
+    deps:
+      - stages/robustness_summary.py
+      - reports/metrics.json
+      - reports/robustness
+      - streetloc/params.py
+      - streetloc/conditions.py
+      - streetloc/robustness.py
+      - streetloc/plots.py
+      - streetloc/io.py
+    params:
+      - robustness
+    outs:
+      - reports/robustness_plots:
+          cache: false
+    metrics:
+      - reports/robustness.json:
+          cache: false
   report:
     cmd: python stages/report.py
     deps:
       - stages/report.py
       - reports/metrics.json
       - reports/per_street.csv
+      - reports/robustness.json
       - streetloc/params.py
       - streetloc/conditions.py
       - streetloc/report.py
@@ -135,6 +208,7 @@ stages:
       - images
       - train
       - localize
+      - robustness
     outs:
       - reports/report.md:
           cache: false
@@ -146,6 +220,29 @@ plots:
   - reports/evaluate/confusion.png
   - reports/evaluate/error_cdf.png
   - reports/evaluate/trajectories.png
+  - reports/robustness_plots/robustness.png
+  - robustness_accuracy:
+      template: linear
+      x: variant
+      y:
+        reports/robustness_plots/lidar.csv: street_accuracy
+        reports/robustness_plots/lidar_icp.csv: street_accuracy
+        reports/robustness_plots/scancontext.csv: street_accuracy
+        reports/robustness_plots/pixels.csv: street_accuracy
+        reports/robustness_plots/rgbd.csv: street_accuracy
+        reports/robustness_plots/depth25d.csv: street_accuracy
+        reports/robustness_plots/paper.csv: street_accuracy
+  - robustness_error:
+      template: linear
+      x: variant
+      y:
+        reports/robustness_plots/lidar.csv: med_m
+        reports/robustness_plots/lidar_icp.csv: med_m
+        reports/robustness_plots/scancontext.csv: med_m
+        reports/robustness_plots/pixels.csv: med_m
+        reports/robustness_plots/rgbd.csv: med_m
+        reports/robustness_plots/depth25d.csv: med_m
+        reports/robustness_plots/paper.csv: med_m
   - training_curve:
       template: linear
       x: iteration
@@ -162,6 +259,9 @@ plots:
         reports/evaluate/cdf/rgbd.csv: fraction
         reports/evaluate/cdf/depth25d.csv: fraction
         reports/evaluate/cdf/oracle.csv: fraction
+        reports/evaluate/cdf/pixels.csv: fraction
+        reports/evaluate/cdf/scancontext.csv: fraction
+        reports/evaluate/cdf/lidar_icp.csv: fraction
   - confusion_lidar:
       template: confusion
       x: predicted

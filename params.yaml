@@ -71,6 +71,10 @@ drives:                       # the recorded drives (paper II-J)
     direction: forward        # forward | reverse | alternate (even streets reversed)
     start_margin_m: 1.0
     seed: 0                   # sensor-noise seed
+    lidar_dropout: 0.0        # sensor faults on top of the condition (robustness sweeps)
+    lidar_range_sigma_m: 0.0
+    camera_exposure: 1.0
+    camera_blackout: false
   query:
     condition: clear
     spacing_m: 0.5
@@ -80,6 +84,10 @@ drives:                       # the recorded drives (paper II-J)
     direction: alternate
     start_margin_m: 1.5
     seed: 1
+    lidar_dropout: 0.0
+    lidar_range_sigma_m: 0.0
+    camera_exposure: 1.0
+    camera_blackout: false
 
 sim:
   timestep_s: 0.008333333333333333   # 1/120 s
@@ -122,3 +130,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
   pca_dims: 128               # features projected on their leading principal components (0: off)
   batch_size: 64
+
+robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
+  variants: [rain, fog, dusk, night, dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm,
+             noise_10cm, exposure_x0.25, exposure_x0.5, exposure_x2, blackout]

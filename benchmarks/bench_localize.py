@@ -1,8 +1,9 @@
 """Benchmark of one query per mode (prints figures; not a test).
 
-Latency of features + K-NN for a single query image against the full map
-database, one torch and BLAS thread, p50 and p95 over ``--queries`` queries
-(needs ``dvc repro train``):
+Latency of one query against the full map database, every mode side by side
+in one run (CNN features + K-NN, raw pixels + K-NN, Scan Context descriptor +
+ring-key search + column shifts, and the `lidar` mode plus ICP), one torch and
+BLAS thread, p50 and p95 over ``--queries`` queries (needs ``dvc repro train``):
 
     python benchmarks/bench_localize.py [--queries 200]
 """
@@ -10,19 +11,24 @@ database, one torch and BLAS thread, p50 and p95 over ``--queries`` queries
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
+from streetloc.io import read_pcd  # noqa: E402
 from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
-from streetloc.localize import MODES  # noqa: E402
+from streetloc.localize import MODES, PIXELS_SIZE  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
+from streetloc.refine import icp_relative_pose, yaw_matrix  # noqa: E402
+from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
 from streetloc.train import load_images, model_path, read_index  # noqa: E402
 
 
@@ -38,11 +44,18 @@ def main() -> None:
     step = max(1, len(queries) // args.queries)
     q_rows = queries.iloc[::step][: args.queries]
     classes = np.unique(db["street"])
+    map_scans: dict = {}
+    icp_only: list = []
     print(f"one query: features + K-NN (k={p.localize.k}), 1 thread, {len(q_rows)} queries, "
           f"database {len(db)} frames (x2 with turned views where the mode has them)")
+    sensors = json.loads((Path("data/raw/map") / "sensors.json").read_text())
+    height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
+    sc_spec = ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"])
+    q_scans = [read_pcd(Path(f"data/raw/query/lidar/{int(f):06d}.pcd")) for f in q_rows["frame"]]
+    cnn_lidar = None
     for name, mode in MODES.items():
         times = []
-        if mode.source is None:
+        if mode.kind == "oracle":
             index = build_index(db[["x", "y"]].to_numpy(), p.localize.k)
             q_feats = q_rows[["x", "y"]].to_numpy()
             for i in range(len(q_rows)):
@@ -50,25 +63,60 @@ def main() -> None:
                 d, idx = query_index(index, q_feats[i:i + 1])
                 vote_and_position(d, idx, db["street"].to_numpy(), db[["x", "y"]].to_numpy(), classes)
                 times.append(time.perf_counter() - t0)
-        else:
-            model, _, _ = load_model(model_path(models_dir, "drives", mode.source))
-            db_imgs = load_images(images_dir, "map", db, mode.database)
-            db_feats = extract_features(model, db_imgs, p.localize.feature_layer)
-            if p.localize.rotate_database and mode.database_back is not None:
-                db_feats = np.concatenate([db_feats, db_feats])  # same size as the turned database
-            streets = np.tile(db["street"].to_numpy(), len(db_feats) // len(db))
-            xy = np.tile(db[["x", "y"]].to_numpy(), (len(db_feats) // len(db), 1))
-            q_imgs = load_images(images_dir, "query", q_rows, mode.query)
-            index = build_index(db_feats, p.localize.k, p.localize.pca_dims)
-            net = inference_network(model)
-            for i in range(len(q_rows)):
+        elif mode.kind == "scancontext":
+            db_scans = [read_pcd(Path(f"data/raw/map/lidar/{int(f):06d}.pcd")) for f in db["frame"]]
+            sc_index = ScanContextIndex(np.stack([scan_context(pts, height, sc_spec) for pts in db_scans]),
+                                        sc_spec)
+            for pts in q_scans:
+                t0 = time.perf_counter()
+                sc_index.query(scan_context(pts, height, sc_spec))
+                times.append(time.perf_counter() - t0)
+        elif mode.kind == "icp":
+            index, net, model, q_imgs = cnn_lidar
+            for i, pts in enumerate(q_scans):
                 t0 = time.perf_counter()
                 f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net)
+                _, idx = query_index(index, f)
+                top = int(idx[0, 0]) % len(db)
+                m_pts = map_scans.setdefault(top, read_pcd(
+                    Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
+                t1 = time.perf_counter()
+                icp_relative_pose(pts, m_pts, yaw_matrix(0.0 if idx[0, 0] < len(db) else np.pi))
+                times.append(time.perf_counter() - t0)
+                icp_only.append(time.perf_counter() - t1)
+        else:
+            db_imgs = load_images(images_dir / "map", db, mode.database)
+            q_imgs = load_images(images_dir / "query", q_rows, mode.query)
+            if mode.kind == "pixels":
+                net = model = None
+
+                def embed(imgs):
+                    return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
+                                     for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
+            else:
+                model, _, _ = load_model(model_path(models_dir, "drives", mode.source))
+                net = inference_network(model)
+
+                def embed(imgs, model=model, net=net):
+                    return extract_features(model, imgs, p.localize.feature_layer, network=net)
+            db_feats = embed(db_imgs)
+            if p.localize.rotate_database and mode.database_back is not None:
+                db_feats = np.concatenate([db_feats, db_feats])  # same size as the turned database
+            reps = len(db_feats) // len(db)
+            streets = np.tile(db["street"].to_numpy(), reps)
+            xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
+            index = build_index(db_feats, p.localize.k, p.localize.pca_dims)
+            if name == "lidar":
+                cnn_lidar = (index, net, model, q_imgs)
+            for i in range(len(q_rows)):
+                t0 = time.perf_counter()
+                f = embed(q_imgs[i:i + 1])
                 d, idx = query_index(index, f)
                 vote_and_position(d, idx, streets, xy, classes)
                 times.append(time.perf_counter() - t0)
         ms = np.array(times) * 1000
         print(f"  {name:<9s} p50 {np.percentile(ms, 50):7.2f} ms   p95 {np.percentile(ms, 95):7.2f} ms")
+    print(f"  (lidar_icp: ICP alone p50 {np.percentile(np.array(icp_only) * 1000, 50):.2f} ms)")
     print("  goal: p50 <= 5 ms")
 
 

@@ -103,8 +103,26 @@ class Capture:
     sensor_s: float  # seconds in the raw sensor calls (benchmarks only)
 
 
-def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator) -> Capture:
-    """Scan and render at the robot's pose, as the sensors record them under ``cond``."""
+def apply_faults(ranges: np.ndarray, valid: np.ndarray, rgb: np.ndarray, depth: np.ndarray,
+                 drive: DriveParams, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Sensor faults on top of the condition: LiDAR dropout and range noise, camera exposure
+    and blackout. Draws random numbers only for active faults, so a fault-free drive is
+    unchanged by their existence."""
+    if drive.lidar_dropout > 0:
+        valid = valid & (rng.random(valid.shape) >= drive.lidar_dropout)
+    if drive.lidar_range_sigma_m > 0:
+        ranges = ranges + rng.normal(0.0, drive.lidar_range_sigma_m, ranges.shape)
+    if drive.camera_exposure != 1.0:
+        rgb = np.clip(np.rint(rgb.astype(np.float32) * drive.camera_exposure), 0, 255).astype(np.uint8)
+    if drive.camera_blackout:
+        rgb, depth = np.zeros_like(rgb), np.zeros_like(depth)
+    return ranges, valid, rgb, depth
+
+
+def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator,
+                  drive: DriveParams | None = None) -> Capture:
+    """Scan and render at the robot's pose, as the sensors record them under ``cond``
+    (and the drive's sensor faults, if any)."""
     lidar_origin, rot = ctx.robot.sensor_pose(ctx.robot.geometry.lidar_offset)
     cam_eye, _ = ctx.robot.sensor_pose(ctx.robot.geometry.camera_offset)
     t0 = time.perf_counter()
@@ -114,15 +132,17 @@ def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator) ->
     ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, ctx.params.lidar.min_range_m, cond, rng)
     rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, frame.sin_elevation,
                                         cond, rng)
+    if drive is not None:
+        ranges, valid, rgb, depth = apply_faults(ranges, valid, rgb, depth, drive, rng)
     c = ctx.params.camera
     depth[(depth < c.depth_min_m) | (depth > c.depth_max_m)] = 0.0
-    return Capture(rgb, depth, (scan.directions * ranges[..., None])[valid], sensor_s)
+    return Capture(rgb, depth, (scan.directions * np.maximum(ranges, 0.0)[..., None])[valid], sensor_s)
 
 
-def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int
-                 ) -> float:
+def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int,
+                 drive: DriveParams | None = None) -> float:
     """Capture one frame and write it; returns the seconds spent in the raw sensor calls."""
-    cap = capture_frame(ctx, cond, rng)
+    cap = capture_frame(ctx, cond, rng, drive)
     name = f"{index:05d}"
     write_rgb_png(out / "rgb" / f"{name}.png", cap.rgb)
     write_depth_png(out / "depth" / f"{name}.png", cap.depth_m)
@@ -208,7 +228,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         while next_target < len(targets) and sign * (s_now - targets[next_target]) >= 0.0 > sign * (
                 s_prev - targets[next_target]):
             index = len(res.frames)
-            res.sensor_wall_s += record_frame(ctx, rng, cond, out, index)
+            res.sensor_wall_s += record_frame(ctx, rng, cond, out, index, drive)
             roll, pitch, yaw = pb.getEulerFromQuaternion(quat)
             res.frames.append({
                 "local": index, "time_s": t, "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),

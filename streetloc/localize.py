@@ -22,19 +22,23 @@ faces the other way.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
-from streetloc.io import InputError, atomic_dir, atomic_write_text, tum_lines
+from streetloc.io import InputError, atomic_dir, atomic_write_text, read_pcd, tum_lines
 from streetloc.knn import knn_search, vote_and_position
 from streetloc.params import LocalizeParams, TrainParams
 from streetloc.protocols import PROTOCOLS, protocol_frames
+from streetloc.refine import IcpSpec, icp_relative_pose, refine_pose, yaw_matrix
+from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.train import load_images, model_path, read_index
 
 log = logging.getLogger("streetloc.localize")
@@ -42,54 +46,71 @@ log = logging.getLogger("streetloc.localize")
 
 @dataclass(frozen=True)
 class Mode:
-    source: str | None  # the CNN's training images (None: oracle)
-    database: str | None
-    database_back: str | None  # the database view facing the other way ("rot180": turn the image)
-    query: str | None
+    kind: str  # "cnn" | "oracle" | "pixels" | "scancontext" | "icp"
+    source: str | None = None  # the CNN's training images
+    database: str | None = None
+    database_back: str | None = None  # the database view facing the other way ("rot180": turn the image)
+    query: str | None = None
 
 
 MODES: dict[str, Mode] = {
-    "paper": Mode("lidar25d", "lidar25d", None, "fusion"),
-    "lidar": Mode("lidar25d", "lidar25d", "rot180", "lidar25d"),
-    "rgbd": Mode("fusion", "fusion", None, "fusion"),
-    "depth25d": Mode("lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d"),
-    "oracle": Mode(None, None, None, None),
+    "paper": Mode("cnn", "lidar25d", "lidar25d", None, "fusion"),
+    "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d"),
+    "rgbd": Mode("cnn", "fusion", "fusion", None, "fusion"),
+    "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d"),
+    "oracle": Mode("oracle"),
+    # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
+    "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
+    "scancontext": Mode("scancontext"),
+    "lidar_icp": Mode("icp"),
 }
+PIXELS_SIZE = 56  # the `pixels` baseline's downsampled image side
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def localize_mode(mode: Mode, db: pd.DataFrame, db_drive: str, queries: pd.DataFrame, q_drive: str,
-                  images_dir: Path, model_file: Path | None, p: LocalizeParams) -> pd.DataFrame:
-    """One mode under one protocol → the per-query table."""
-    db_xy = db[["x", "y"]].to_numpy()
-    db_yaw = db["yaw"].to_numpy()
-    db_street = db["street"].to_numpy()
-    db_frame = db["frame"].to_numpy()
-    q_xy = queries[["x", "y"]].to_numpy()
-    turned = np.zeros(len(db), bool)
-    if mode.source is None:  # oracle: nearest by true position
-        dist, idx = knn_search(db_xy, q_xy, p.k)
+def _turned_database(db: pd.DataFrame, feats: list[np.ndarray]) -> tuple:
+    """Database arrays, doubled when a turned-round copy of every view was added."""
+    reps = len(feats)
+    xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
+    yaw = db["yaw"].to_numpy()
+    yaw = np.concatenate([yaw, _wrap(yaw + math.pi)]) if reps == 2 else yaw
+    turned = np.repeat(np.arange(reps), len(db)).astype(bool)
+    return (np.concatenate(feats), xy, yaw, np.tile(db["street"].to_numpy(), reps),
+            np.tile(db["frame"].to_numpy(), reps), turned)
+
+
+def _image_features(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame,
+                    q_images: Path, model_file: Path | None, p: LocalizeParams
+                    ) -> tuple[list[np.ndarray], np.ndarray]:
+    """Database feature blocks (the views, then the turned views) and the query features."""
+    db_imgs = load_images(db_images, db, mode.database)
+    back = None
+    if p.rotate_database and mode.database_back is not None:
+        back = (np.ascontiguousarray(db_imgs[:, ::-1, ::-1]) if mode.database_back == "rot180"
+                else load_images(db_images, db, mode.database_back))
+    q_imgs = load_images(q_images, queries, mode.query)
+    if mode.kind == "pixels":
+        def embed(imgs: np.ndarray) -> np.ndarray:
+            return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
+                             for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
     else:
         model, _, _ = load_model(model_file)
         net = inference_network(model)
-        db_imgs = load_images(images_dir, db_drive, db, mode.database)
-        feats = [extract_features(model, db_imgs, p.feature_layer, p.batch_size, net)]
-        if p.rotate_database and mode.database_back is not None:
-            back = (np.ascontiguousarray(db_imgs[:, ::-1, ::-1]) if mode.database_back == "rot180"
-                    else load_images(images_dir, db_drive, db, mode.database_back))
-            feats.append(extract_features(model, back, p.feature_layer, p.batch_size, net))
-            db_xy, db_street, db_frame = np.tile(db_xy, (2, 1)), np.tile(db_street, 2), np.tile(db_frame, 2)
-            db_yaw = np.concatenate([db_yaw, _wrap(db_yaw + math.pi)])
-            turned = np.concatenate([turned, np.ones(len(db), bool)])
-        q_imgs = load_images(images_dir, q_drive, queries, mode.query)
-        q_feats = extract_features(model, q_imgs, p.feature_layer, p.batch_size, net)
-        dist, idx = knn_search(np.concatenate(feats), q_feats, p.k, p.pca_dims)
-    classes = np.unique(db["street"].to_numpy())
-    pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
-    top = idx[:, 0]
+
+        def embed(imgs: np.ndarray) -> np.ndarray:
+            return extract_features(model, imgs, p.feature_layer, p.batch_size, net)
+    blocks = [embed(db_imgs)] + ([embed(back)] if back is not None else [])
+    return blocks, embed(q_imgs)
+
+
+def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.ndarray, pred_xy: np.ndarray,
+                 pred_yaw: np.ndarray, shares: np.ndarray, top_frame: np.ndarray, top_turned: np.ndarray,
+                 top_xy: np.ndarray, neighbour_frames: list[str], neighbour_dists: list[str]) -> pd.DataFrame:
+    """The per-query table every mode writes."""
+    q_xy = queries[["x", "y"]].to_numpy()
     out = pd.DataFrame({
         "query_frame": queries["frame"].to_numpy(),
         "true_street": queries["street"].to_numpy(),
@@ -97,30 +118,112 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_drive: str, queries: pd.DataF
         "true_x": q_xy[:, 0], "true_y": q_xy[:, 1],
         "pred_x": pred_xy[:, 0], "pred_y": pred_xy[:, 1],
         "error_m": np.linalg.norm(pred_xy - q_xy, axis=1),
-        "top1_frame": db_frame[top],
-        "top1_turned": turned[top].astype(int),
-        "top1_yaw": db_yaw[top],
-        "top1_true_distance_m": np.linalg.norm(db_xy[top] - q_xy, axis=1),
-        "neighbour_frames": [" ".join(map(str, db_frame[row])) for row in idx],
-        "neighbour_feature_distances": [" ".join(f"{d:.4f}" for d in row) for row in dist],
+        "pred_yaw": pred_yaw,
+        "yaw_error_deg": np.degrees(np.abs(_wrap(pred_yaw - queries["yaw"].to_numpy()))),
+        "top1_frame": top_frame,
+        "top1_turned": top_turned.astype(int),
+        "top1_true_distance_m": np.linalg.norm(top_xy - q_xy, axis=1),
+        "neighbour_frames": neighbour_frames,
+        "neighbour_feature_distances": neighbour_dists,
     })
     for c, street in enumerate(classes):
         out[f"vote_street_{street}"] = shares[:, c]
     return out
 
 
+def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
+                  model_file: Path | None, p: LocalizeParams) -> pd.DataFrame:
+    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table."""
+    if mode.kind == "oracle":  # nearest by true position
+        feats, q_feats = [db[["x", "y"]].to_numpy()], queries[["x", "y"]].to_numpy()
+    else:
+        feats, q_feats = _image_features(mode, db, db_images, queries, q_images, model_file, p)
+    db_feats, db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, feats)
+    dist, idx = knn_search(db_feats, q_feats, p.k, p.pca_dims if mode.kind != "oracle" else 0)
+    classes = np.unique(db["street"].to_numpy())
+    pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
+    top = idx[:, 0]
+    return result_table(queries, classes, pred_street, pred_xy, db_yaw[top], shares, db_frame[top],
+                        turned[top], db_xy[top], [" ".join(map(str, db_frame[row])) for row in idx],
+                        [" ".join(f"{d:.4f}" for d in row) for row in dist])
+
+
+def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, q_raw: Path,
+                         sensor_height_m: float, spec: ScanContextSpec) -> pd.DataFrame:
+    """Scan Context retrieval: the best candidate's position; its yaw plus the column shift's."""
+    def describe(drive_dir: Path, rows: pd.DataFrame) -> np.ndarray:
+        return np.stack([scan_context(read_pcd(drive_dir / "lidar" / f"{int(f):06d}.pcd"),
+                                      sensor_height_m, spec) for f in rows["frame"]])
+    index = ScanContextIndex(describe(db_raw, db), spec)
+    hits = [index.query(d) for d in describe(q_raw, queries)]
+    top = np.array([h[0] for h in hits])
+    classes = np.unique(db["street"].to_numpy())
+    pred_street = db["street"].to_numpy()[top]
+    db_xy = db[["x", "y"]].to_numpy()
+    pred_yaw = _wrap(db["yaw"].to_numpy()[top] + np.array([h[2] for h in hits]))
+    shares = (pred_street[:, None] == classes[None, :]).astype(float)
+    frames = db["frame"].to_numpy()[top]
+    return result_table(queries, classes, pred_street, db_xy[top], pred_yaw, shares, frames,
+                        np.abs(np.array([h[2] for h in hits])) > math.pi / 2, db_xy[top],
+                        [str(f) for f in frames], [f"{h[1]:.4f}" for h in hits])
+
+
+def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
+                    q_raw: Path, spec: IcpSpec) -> pd.DataFrame:
+    """The ``lidar`` mode's estimates refined by point-to-plane ICP against the top-1 map scan."""
+    db_by_frame = db.set_index("frame")
+    out = table.copy()
+    xs, ys, yaws, fitness = [], [], [], []
+    for qf, mf, turned in zip(table["query_frame"], table["top1_frame"], table["top1_turned"]):
+        q_pts = read_pcd(q_raw / "lidar" / f"{int(qf):06d}.pcd")
+        m_pts = read_pcd(db_raw / "lidar" / f"{int(mf):06d}.pcd")
+        rel, fit = icp_relative_pose(q_pts, m_pts, yaw_matrix(math.pi if turned else 0.0), spec)
+        row = db_by_frame.loc[int(mf)]
+        xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
+        xs.append(xy[0])
+        ys.append(xy[1])
+        yaws.append(yaw)
+        fitness.append(fit)
+    out["pred_x"], out["pred_y"], out["pred_yaw"] = xs, ys, yaws
+    q_xy = table[["true_x", "true_y"]].to_numpy()
+    out["error_m"] = np.linalg.norm(out[["pred_x", "pred_y"]].to_numpy() - q_xy, axis=1)
+    out["yaw_error_deg"] = np.degrees(np.abs(_wrap(np.array(yaws) - queries["yaw"].to_numpy())))
+    out["icp_fitness"] = fitness
+    return out
+
+
 def trajectory_tum(table: pd.DataFrame, query_poses: pd.DataFrame, db_poses: pd.DataFrame) -> str:
     """Estimated positions as a TUM trajectory, on the query drive's timestamps.
 
-    Orientation: the top-1 database frame's, turned by 180° about z when the match was a
-    turned-round view; height: that frame's.
+    Orientation: the mode's estimated yaw (the top-1 database frame's, turned by 180° about z
+    when the match was a turned-round view, or refined); height: the top-1 frame's.
     """
     q = query_poses.set_index("frame").loc[table["query_frame"]]
     d = db_poses.set_index("frame").loc[table["top1_frame"]]
-    yaw = table["top1_yaw"].to_numpy()
+    yaw = table["pred_yaw"].to_numpy()
     quat = np.column_stack([np.zeros(len(yaw)), np.zeros(len(yaw)), np.sin(yaw / 2), np.cos(yaw / 2)])
     xyz = np.column_stack([table["pred_x"], table["pred_y"], d["z"].to_numpy()])
     return "# timestamp tx ty tz qx qy qz qw\n" + tum_lines(q["time_s"].to_numpy(), xyz, quat)
+
+
+def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.DataFrame, q_raw: Path,
+                 q_images: Path, models_dir: Path, protocol: str, p: LocalizeParams, sensors: dict
+                 ) -> dict[str, pd.DataFrame]:
+    """Every mode's per-query table for one database and one set of queries."""
+    sensor_height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
+    tables: dict[str, pd.DataFrame] = {}
+    for name, mode in MODES.items():
+        if mode.kind == "scancontext":
+            tables[name] = localize_scancontext(db, db_raw, queries, q_raw, sensor_height,
+                                                ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]))
+        elif mode.kind == "icp":
+            tables[name] = refine_with_icp(tables["lidar"], db, db_raw, queries, q_raw, IcpSpec())
+        else:
+            model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
+            if model_file is not None and not model_file.is_file():
+                raise InputError(f"{model_file}: missing (run the train stage first)")
+            tables[name] = localize_mode(mode, db, db_images, queries, q_images, model_file, p)
+    return tables
 
 
 def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images_dir: Path,
@@ -133,15 +236,16 @@ def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images
         if not path.is_file():
             raise InputError(f"{path}: missing (run the simulate stage first)")
         poses[drive] = pd.read_csv(path)
+    if not (raw_dir / "map" / "sensors.json").is_file():
+        raise InputError(f"{raw_dir / 'map' / 'sensors.json'}: missing (run the simulate stage first)")
+    sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
     with atomic_dir(queries_dir) as tmp_q, atomic_dir(trajectories_dir) as tmp_t:
         for protocol in PROTOCOLS:
             db, db_drive, queries, q_drive = protocol_frames(protocol, map_index, query_index,
                                                              tp.split_train_fraction, tp.split_seed)
-            for name, mode in MODES.items():
-                model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
-                if model_file is not None and not model_file.is_file():
-                    raise InputError(f"{model_file}: missing (run the train stage first)")
-                table = localize_mode(mode, db, db_drive, queries, q_drive, images_dir, model_file, p)
+            tables = localize_all(db, raw_dir / db_drive, images_dir / db_drive, queries, raw_dir / q_drive,
+                                  images_dir / q_drive, models_dir, protocol, p, sensors)
+            for name, table in tables.items():
                 atomic_write_text(tmp_q / f"{protocol}_{name}.csv",
                                   table.to_csv(index=False, float_format="%.6f"))
                 acc = (table["pred_street"] == table["true_street"]).mean()

@@ -130,6 +130,11 @@ class DriveParams:
     direction: str = _choice("forward", ("forward", "reverse", "alternate"))
     start_margin_m: float = _num(1.0, 0.0, 20.0)
     seed: int = _num(0, 0, 2**31 - 1)
+    # Sensor faults, on top of the condition (robustness sweeps).
+    lidar_dropout: float = _num(0.0, 0.0, 0.99)
+    lidar_range_sigma_m: float = _num(0.0, 0.0, 1.0)
+    camera_exposure: float = _num(1.0, 0.0, 10.0, lo_open=True)
+    camera_blackout: bool = False
 
 
 def _default_query() -> DriveParams:
@@ -202,6 +207,15 @@ class LocalizeParams:
 
 
 @dataclass(frozen=True)
+class RobustnessParams:
+    """Query-drive variants swept by the ``robustness`` stage (names: see streetloc/robustness.py)."""
+
+    variants: tuple[str, ...] = ("rain", "fog", "dusk", "night", "dropout_10", "dropout_25", "dropout_50",
+                                 "noise_2cm", "noise_5cm", "noise_10cm", "exposure_x0.25", "exposure_x0.5",
+                                 "exposure_x2", "blackout")
+
+
+@dataclass(frozen=True)
 class Params:
     world: WorldParams = field(default_factory=WorldParams)
     robot: RobotParams = field(default_factory=RobotParams)
@@ -213,6 +227,7 @@ class Params:
     images: ImagesParams = field(default_factory=ImagesParams)
     train: TrainParams = field(default_factory=TrainParams)
     localize: LocalizeParams = field(default_factory=LocalizeParams)
+    robustness: RobustnessParams = field(default_factory=RobustnessParams)
 
 
 def _type_name(tp: Any) -> str:
@@ -266,6 +281,13 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         key, value, tp = prefix + name, data[name], hints[name]
         if dataclasses.is_dataclass(tp):
             kwargs[name] = _build(tp, value, key + ".")
+        elif typing.get_origin(tp) is tuple and typing.get_args(tp)[-1] is Ellipsis:
+            item = typing.get_args(tp)[0]
+            if not isinstance(value, list) or not value:
+                raise ParamsError(f"{key}: got {value!r}, expected a non-empty list of {_type_name(item)}s")
+            kwargs[name] = tuple(_check_scalar(f"{key}[{i}]", v, item, {}) for i, v in enumerate(value))
+            if len(set(kwargs[name])) != len(value):
+                raise ParamsError(f"{key}: got {value!r}, expected distinct values")
         elif typing.get_origin(tp) is tuple:
             args = typing.get_args(tp)
             if not isinstance(value, list) or len(value) != len(args):
@@ -281,6 +303,13 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
 
 
 def _check_consistency(p: Params) -> None:
+    from streetloc.robustness import variant_overrides
+
+    for i, name in enumerate(p.robustness.variants):
+        try:
+            variant_overrides(name)
+        except ValueError as exc:
+            raise ParamsError(f"robustness.variants[{i}]: {exc}") from None
     if p.camera.depth_min_m >= p.camera.depth_max_m:
         raise ParamsError("camera.depth_min_m: must be below camera.depth_max_m")
     if p.camera.near_m >= p.camera.far_m or p.camera.depth_max_m > p.camera.far_m:

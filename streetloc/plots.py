@@ -193,3 +193,22 @@ def error_cdf_figure(tables: dict, path: Path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     _save(fig, path)
+
+
+def robustness_figure(data: dict, path: Path) -> None:
+    """Street accuracy and mean error per mode against the query drive's condition or fault."""
+    variants = list(data)
+    modes = list(data[variants[0]])
+    fig, axes = plt.subplots(2, 1, figsize=(max(7, 0.7 * len(variants)), 7), sharex=True)
+    for mode in modes:
+        axes[0].plot(variants, [data[v][mode]["street_accuracy"] for v in variants], marker="o", label=mode)
+        axes[1].plot(variants, [data[v][mode]["med_m"] for v in variants], marker="o", label=mode)
+    axes[0].set_ylabel("street accuracy")
+    axes[1].set_ylabel("mean error (MED) [m]")
+    axes[1].set_yscale("log")
+    axes[1].tick_params(axis="x", rotation=45)
+    axes[0].legend(fontsize=7, ncol=4)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)

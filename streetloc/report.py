@@ -18,7 +18,13 @@ PAPER_TABLE_III = [
 ]
 MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5D → LiDAR 2.5D",
              "rgbd": "IHS fusion → IHS fusion", "depth25d": "LiDAR 2.5D (camera view) → depth-2.5D",
-             "oracle": "true position → nearest map frame"}
+             "oracle": "true position → nearest map frame",
+             "pixels": "LiDAR 2.5D pixels (56×56, no CNN) → same", "scancontext": "Scan Context on the scans",
+             "lidar_icp": "`lidar` + point-to-plane ICP"}
+
+
+ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels", "scancontext": "ring key + column shift",
+              "lidar_icp": "CNN + K-NN + ICP (Open3D)"}
 
 
 def _md_table(df: pd.DataFrame) -> str:
@@ -55,7 +61,32 @@ def _reading(m: dict) -> str:
     return "\n".join(lines)
 
 
-def build_report(metrics_path: Path, per_street_path: Path, params_path: Path) -> str:
+def _robustness_section(rob: dict) -> list[str]:
+    modes = list(rob["clear"])
+    acc = pd.DataFrame({v: {m: rob[v][m]["street_accuracy"] for m in modes} for v in rob}).T
+    med = pd.DataFrame({v: {m: rob[v][m]["med_m"] for m in modes} for v in rob}).T
+    acc.index.name = med.index.name = "query drive"
+    def holds(v: str, m: str) -> bool:
+        return rob[v][m]["street_accuracy"] >= 0.97 and rob[v][m]["med_m"] <= rob[v]["oracle"]["med_m"] + 0.5
+
+    ok = {m: all(holds(v, m) for v in rob) for m in modes if m != "oracle"}
+    survivors = [m for m, good in ok.items() if good]
+    worst = {m: min(rob, key=lambda v, m=m: rob[v][m]["street_accuracy"]) for m in modes if m != "oracle"}
+    reading = [f"* Modes that keep street accuracy ≥ 0.97 and MED within 0.5 m of the oracle on every "
+               f"variant: {', '.join(f'`{m}`' for m in survivors) if survivors else 'none'}."]
+    for m in modes:
+        if m in worst:
+            v = worst[m]
+            reading.append(f"* `{m}`: worst on `{v}` (street accuracy {rob[v][m]['street_accuracy']:.3f}, "
+                           f"MED {rob[v][m]['med_m']:.2f} m).")
+    return ["## Robustness (query drive under other conditions and sensor faults, clear map)",
+            "Street accuracy:", _md_table(acc.reset_index()), "Mean error (MED, m):",
+            _md_table(med.reset_index()), "\n".join(reading),
+            "![Robustness](robustness_plots/robustness.png)"]
+
+
+def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
+                 robustness_path: Path | None = None) -> str:
     for path in (metrics_path, per_street_path, params_path):
         if not path.is_file():
             raise InputError(f"{path}: missing (run the evaluate stage first)")
@@ -66,10 +97,11 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path) -
     table3 = pd.DataFrame(
         [dict(zip(["Data", "Algorithms", "Accuracy", "Mean error", "MSE", "Amount of data"], row))
          for row in PAPER_TABLE_III]
-        + [{"Data": f"ours, `{mode}`: {MODE_DATA[mode]}", "Algorithms": "CNN (Table I) + K-NN"
-            if mode != "oracle" else "—", "Accuracy": f"{v['street_accuracy'] * 100:.2f} %",
-            "Mean error": f"{v['med_m']:.2f} m", "MSE": f"{v['paper_mse']:.3f}",
-            "Amount of data": f"{v['n_queries']} queries"} for mode, v in d.items()])
+        + [{"Data": f"ours, `{mode}`: {MODE_DATA[mode]}",
+            "Algorithms": ALGORITHMS.get(mode, "CNN (Table I) + K-NN"),
+            "Accuracy": f"{v['street_accuracy'] * 100:.2f} %", "Mean error": f"{v['med_m']:.2f} m",
+            "MSE": f"{v['paper_mse']:.3f}", "Amount of data": f"{v['n_queries']} queries"}
+           for mode, v in d.items()])
     full = []
     for protocol, modes in metrics.items():
         for mode, v in modes.items():
@@ -94,6 +126,8 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path) -
         _md_table(pd.DataFrame(full)),
         "## Per street (like the paper's Table II), `drives` protocol",
         _md_table(ps),
+        *(_robustness_section(json.loads(robustness_path.read_text()))
+          if robustness_path is not None and robustness_path.is_file() else []),
         "## Figures",
         "![Fig. 8-like panel](images/fig8_panel.png)",
         "![Error CDF](evaluate/error_cdf.png)",
@@ -107,5 +141,8 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path) -
     return "\n\n".join(sections) + "\n"
 
 
-def run_report_stage(metrics_path: Path, per_street_path: Path, params_path: Path, out: Path) -> None:
-    atomic_write_text(out, build_report(metrics_path, per_street_path, params_path))
+def run_report_stage(metrics_path: Path, per_street_path: Path, params_path: Path, robustness_path: Path,
+                     out: Path) -> None:
+    if not robustness_path.is_file():
+        raise InputError(f"{robustness_path}: missing (run the robustness_summary stage first)")
+    atomic_write_text(out, build_report(metrics_path, per_street_path, params_path, robustness_path))

@@ -87,10 +87,10 @@ def sensors_description(params: Params) -> dict:
     }
 
 
-def simulate(params: Params, out_dir: Path) -> dict[str, dict]:
-    """Record every drive into ``out_dir`` (a fresh directory); returns the summaries."""
+def simulate(params: Params, out_dir: Path, drives: tuple[str, ...] = DRIVES) -> dict[str, dict]:
+    """Record the drives into ``out_dir`` (a fresh directory); returns the summaries."""
     streets = street_grid(params.world)
-    tasks = [_Task(params, d, st.index, out_dir / d / f".street{st.index}") for d in DRIVES
+    tasks = [_Task(params, d, st.index, out_dir / d / f".street{st.index}") for d in drives
              for st in streets]
     results: dict[tuple[str, int], StreetResult] = {}
     t0 = time.perf_counter()
@@ -102,7 +102,7 @@ def simulate(params: Params, out_dir: Path) -> dict[str, dict]:
                      res.drive, res.street, len(res.frames), res.metres, res.collisions, res.wall_s)
     log.info("simulated %d streets in %.1f s", len(tasks), time.perf_counter() - t0)
     summaries = {}
-    for d in DRIVES:
+    for d in drives:
         summaries[d] = _merge_drive(params, d, [results[(d, st.index)] for st in streets],
                                     streets, out_dir / d)
     return summaries

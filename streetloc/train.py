@@ -32,11 +32,12 @@ def read_index(images_dir: Path, drive: str) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
-def load_images(images_dir: Path, drive: str, rows: pd.DataFrame, kind: str) -> np.ndarray:
-    """(n, 224, 224, 3) uint8 images of ``kind`` for the rows' frames, in row order."""
+def load_images(drive_dir: Path, rows: pd.DataFrame, kind: str) -> np.ndarray:
+    """(n, 224, 224, 3) uint8 images of ``kind`` for the rows' frames, in row order, from a
+    drive's image folder (``data/images/<drive>``)."""
     out = np.empty((len(rows), 224, 224, 3), np.uint8)
     for i, frame in enumerate(rows["frame"].astype(int)):
-        path = images_dir / drive / kind / f"{frame:06d}.png"
+        path = drive_dir / kind / f"{frame:06d}.png"
         img = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if img is None or img.shape != (224, 224, 3):
             raise InputError(f"{path}: missing or not a 224×224 RGB image")
@@ -59,7 +60,7 @@ def run_train_stage(p: TrainParams, images_dir: Path, models_dir: Path, curves_d
             classes = sorted(set(labels))
             y = np.searchsorted(classes, labels)
             for source in SOURCES:
-                images = load_images(images_dir, db_drive, db, source)
+                images = load_images(images_dir / db_drive, db, source)
                 model, curve = train_cnn(images, y, len(classes), cfg)
                 meta = {"protocol": protocol, "source": source, "train": params_to_dict(p),
                         "n_train": len(db), "final_loss": curve[-1]["loss"]}

@@ -73,6 +73,10 @@ drives:                       # the recorded drives (paper II-J)
     direction: forward        # forward | reverse | alternate (even streets reversed)
     start_margin_m: 1.0
     seed: 0                   # sensor-noise seed
+    lidar_dropout: 0.0        # sensor faults on top of the condition (robustness sweeps)
+    lidar_range_sigma_m: 0.0
+    camera_exposure: 1.0
+    camera_blackout: false
   query:
     condition: clear
     spacing_m: 2.0
@@ -82,6 +86,10 @@ drives:                       # the recorded drives (paper II-J)
     direction: alternate
     start_margin_m: 1.5
     seed: 1
+    lidar_dropout: 0.0
+    lidar_range_sigma_m: 0.0
+    camera_exposure: 1.0
+    camera_blackout: false
 
 sim:
   timestep_s: 0.008333333333333333   # 1/120 s
@@ -124,3 +132,6 @@ localize:                     # CNN features + K-NN (paper II-D)
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
   pca_dims: 128               # features projected on their leading principal components (0: off)
   batch_size: 64
+
+robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
+  variants: [fog, dropout_25, blackout]

@@ -141,7 +141,8 @@ def test_metrics_cover_every_mode_and_protocol(clone: Path):
     metrics = json.loads((clone / "reports" / "metrics.json").read_text())
     assert set(metrics) == {"drives", "random70"}
     for protocol, modes in metrics.items():
-        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle"}
+        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle", "pixels", "scancontext",
+                              "lidar_icp"}
         for mode, values in modes.items():
             assert set(values) == METRIC_KEYS, (protocol, mode)
             assert values["n_queries"] > 0 and 0.0 <= values["street_accuracy"] <= 1.0
@@ -166,3 +167,16 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
     est = np.array([[float(v) for v in row[1:3]] for row in est_rows])
     ref = np.array([[float(v) for v in row[1:3]] for row in gt])
     np.testing.assert_allclose(np.linalg.norm(est - ref, axis=1), table["error_m"], atol=1e-5)
+
+
+def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
+    params = yaml.safe_load((clone / "params.yaml").read_text())
+    rob = json.loads((clone / "reports" / "robustness.json").read_text())
+    assert list(rob) == ["clear"] + params["robustness"]["variants"]
+    for variant, modes in rob.items():
+        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle", "pixels", "scancontext",
+                              "lidar_icp"}
+        assert all(set(v) == METRIC_KEYS for v in modes.values()), variant
+    # A black camera cannot localize; the LiDAR modes do not care.
+    assert rob["blackout"]["lidar"] == rob["clear"]["lidar"]
+    assert "## Robustness" in (clone / "reports" / "report.md").read_text()

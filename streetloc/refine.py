@@ -1,0 +1,52 @@
+"""Pose refinement by point-to-plane ICP (Open3D) of a query scan against its matched map scan."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class IcpSpec:
+    voxel_m: float = 0.2
+    normal_radius_m: float = 1.0
+    max_correspondence_m: float = 2.0
+    iterations: int = 40
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def icp_relative_pose(query_points: np.ndarray, map_points: np.ndarray, init: np.ndarray,
+                      spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, float]:
+    """The 4×4 pose of the query sensor in the map sensor's frame (query → map points), from
+    ``init``; and the fitness (fraction of query points with a correspondence)."""
+    import open3d as o3d
+
+    def cloud(points: np.ndarray):
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+        pcd = pcd.voxel_down_sample(spec.voxel_m)
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
+        pcd.orient_normals_towards_camera_location(np.zeros(3))  # deterministic normal signs
+        return pcd
+
+    source, target = cloud(query_points), cloud(map_points)
+    result = o3d.pipelines.registration.registration_icp(
+        source, target, spec.max_correspondence_m, init,
+        o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=spec.iterations))
+    return np.asarray(result.transformation), float(result.fitness)
+
+
+def refine_pose(map_xy: np.ndarray, map_yaw: float, rel: np.ndarray) -> tuple[np.ndarray, float]:
+    """World (x, y) and yaw of the query from the map frame's pose and the relative pose.
+
+    Both sensors sit at the same place on their robots, so the sensor-to-sensor
+    transform is the robot-to-robot one (to within the robots' small tilt)."""
+    c, s = np.cos(map_yaw), np.sin(map_yaw)
+    xy = map_xy + np.array([[c, -s], [s, c]]) @ rel[:2, 3]
+    yaw = map_yaw + np.arctan2(rel[1, 0], rel[0, 0])
+    return xy, float((yaw + np.pi) % (2 * np.pi) - np.pi)

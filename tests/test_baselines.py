@@ -1,0 +1,53 @@
+import math
+
+import numpy as np
+import pytest
+
+from streetloc.refine import icp_relative_pose, refine_pose, yaw_matrix
+from streetloc.scancontext import ScanContextIndex, ScanContextSpec, column_shift_distance, scan_context
+from tests.test_pca25d import synthetic_scan
+
+
+def _rot_z(points: np.ndarray, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return points @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T
+
+
+def test_scan_context_of_a_scan_rotated_by_one_sector_matches_at_that_shift():
+    spec = ScanContextSpec()
+    pts = synthetic_scan()
+    a = scan_context(pts, 0.55, spec)
+    sector = 2 * math.pi / spec.sectors
+    # Points turned by +1 sector: what a sensor yawed by −1 sector sees.
+    b = scan_context(_rot_z(pts, sector), 0.55, spec)
+    # The descriptor turns by one column (up to points on bin borders, which may fall either side).
+    assert np.mean(np.isclose(np.roll(a, 1, axis=1), b, atol=1e-3)) > 0.97
+    dist, shift = column_shift_distance(b, a[None])
+    assert shift[0] == 1 and dist[0] < 0.05
+    index = ScanContextIndex(np.stack([scan_context(synthetic_scan(seed=5)[::3], 0.55, spec), a]), spec)
+    best, d, yaw = index.query(b)
+    assert best == 1 and yaw == pytest.approx(-sector) and d < 0.05
+
+
+def test_ring_key_is_invariant_to_yaw():
+    from streetloc.scancontext import ring_key
+
+    pts = synthetic_scan()
+    turned = scan_context(_rot_z(pts, 2.0), 0.55)
+    np.testing.assert_allclose(ring_key(scan_context(pts, 0.55)), ring_key(turned), atol=0.05)
+
+
+@pytest.mark.parametrize("turned", [False, True])
+def test_icp_recovers_a_known_offset(turned):
+    """A scan taken 0.8 m ahead, 0.6 m to the left and turned 4° (or 184°) from the map scan."""
+    map_pts = synthetic_scan()
+    dx, dy, dyaw = 0.8, 0.6, math.radians(4.0) + (math.pi if turned else 0.0)
+    # Query sensor pose in the map sensor's frame: T = (R(dyaw), (dx, dy)); the query sees R^T (p − t).
+    query_pts = _rot_z(map_pts - np.array([dx, dy, 0.0]), -dyaw)
+    rel, fitness = icp_relative_pose(query_pts, map_pts, yaw_matrix(math.pi if turned else 0.0))
+    assert fitness > 0.9
+    np.testing.assert_allclose(rel[:2, 3], [dx, dy], atol=0.05)
+    err = (math.atan2(rel[1, 0], rel[0, 0]) - dyaw + math.pi) % (2 * math.pi) - math.pi
+    assert abs(err) < math.radians(0.5)
+    xy, yaw = refine_pose(np.array([10.0, 5.0]), math.pi / 2, rel)
+    np.testing.assert_allclose(xy, [10.0 - dy, 5.0 + dx], atol=0.05)

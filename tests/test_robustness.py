@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+import yaml
+
+from streetloc.conditions import CONDITIONS, apply_lidar_condition
+from streetloc.drive import apply_faults
+from streetloc.params import DriveParams, ParamsError, params_from_dict
+from streetloc.robustness import variant_overrides
+from tests.conftest import ROOT
+
+
+@pytest.mark.parametrize("name,expected", [
+    ("fog", {"condition": "fog"}), ("dropout_25", {"lidar_dropout": 0.25}),
+    ("noise_5cm", {"lidar_range_sigma_m": 0.05}), ("exposure_x0.25", {"camera_exposure": 0.25}),
+    ("blackout", {"camera_blackout": True}),
+])
+def test_variant_names(name, expected):
+    assert variant_overrides(name) == expected
+
+
+def test_unknown_variant_is_a_params_error():
+    data = yaml.safe_load((ROOT / "params.yaml").read_text())
+    data["robustness"]["variants"] = ["fog", "hail"]
+    with pytest.raises(ParamsError, match=r"robustness.variants\[1\]: unknown variant 'hail'"):
+        params_from_dict(data)
+
+
+def _sensors():
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(1.0, 29.0, (16, 360))
+    rgb = rng.integers(20, 200, (64, 64, 3), dtype=np.uint8)
+    depth = rng.uniform(1.0, 20.0, (64, 64))
+    return ranges, np.ones_like(ranges, bool), rgb, depth
+
+
+@pytest.mark.parametrize("dropout", [0.1, 0.25, 0.5])
+def test_dropout_removes_the_stated_fraction(dropout):
+    ranges, valid, rgb, depth = _sensors()
+    _, kept, _, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(lidar_dropout=dropout),
+                                 np.random.default_rng(1))
+    assert 1 - kept.mean() == pytest.approx(dropout, abs=0.02)
+
+
+@pytest.mark.parametrize("sigma", [0.02, 0.05, 0.10])
+def test_range_noise_has_the_stated_sigma(sigma):
+    ranges, valid, rgb, depth = _sensors()
+    noisy, _, _, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(lidar_range_sigma_m=sigma),
+                                  np.random.default_rng(2))
+    assert (noisy - ranges).std() == pytest.approx(sigma, rel=0.05)
+
+
+def test_exposure_scales_and_blackout_blanks_the_camera():
+    ranges, valid, rgb, depth = _sensors()
+    _, _, dark, d = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_exposure=0.25),
+                                 np.random.default_rng(3))
+    assert dark.mean() == pytest.approx(rgb.mean() * 0.25, rel=0.02) and np.array_equal(d, depth)
+    _, _, bright, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_exposure=2.0),
+                                   np.random.default_rng(3))
+    assert bright.mean() > 1.5 * rgb.mean() and bright.max() == 255
+    _, _, black, d = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_blackout=True),
+                                  np.random.default_rng(3))
+    assert not black.any() and not d.any()
+
+
+def test_no_fault_draws_nothing_and_changes_nothing():
+    ranges, valid, rgb, depth = _sensors()
+    rng = np.random.default_rng(4)
+    out = apply_faults(ranges, valid, rgb, depth, DriveParams(), rng)
+    assert all(np.array_equal(a, b) for a, b in zip(out, (ranges, valid, rgb, depth)))
+    assert rng.random() == np.random.default_rng(4).random()
+
+
+def test_fog_shortens_the_lidar_maximum_return():
+    far = np.tile(np.linspace(1, 29, 360), (16, 1))
+    valid = np.ones_like(far, bool)
+    _, v_fog = apply_lidar_condition(far, valid, 0.1, CONDITIONS["fog"], np.random.default_rng(5))
+    _, v_clr = apply_lidar_condition(far, valid, 0.1, CONDITIONS["clear"], np.random.default_rng(5))
+    assert v_clr.mean() > 0.99
+    assert np.percentile(far[v_fog], 95) < np.percentile(far[v_clr], 95) - 2.0
+    assert far[v_fog].mean() < far[v_clr].mean() - 5.0
