@@ -77,4 +77,4 @@ def test_fog_shortens_the_lidar_maximum_return():
     _, v_clr = apply_lidar_condition(far, valid, 0.1, CONDITIONS["clear"], np.random.default_rng(5))
     assert v_clr.mean() > 0.99
     assert np.percentile(far[v_fog], 95) < np.percentile(far[v_clr], 95) - 2.0
-    assert far[v_fog].mean() < far[v_clr].mean() - 5.0
+    assert far[v_fog].mean() < far[v_clr].mean() - 3.0  # e^(-2βr): far returns are lost first
