@@ -146,9 +146,9 @@ def test_metrics_cover_every_mode_and_protocol(clone: Path):
         for mode, values in modes.items():
             assert set(values) == METRIC_KEYS, (protocol, mode)
             assert values["n_queries"] > 0 and 0.0 <= values["street_accuracy"] <= 1.0
-    # The oracle is the floor of the mean error.
+    # The oracle is the floor of every retrieval's mean error (ICP refines past it).
     drives = metrics["drives"]
-    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives)
+    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives if m != "lidar_icp")
     report = (clone / "reports" / "report.md").read_text()
     assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
 
