@@ -88,6 +88,7 @@ stages:
       - train.split_train_fraction
       - train.split_seed
     outs:
+      - data/features
       - reports/queries:
           cache: false
       - reports/trajectories:
@@ -126,6 +127,7 @@ stages:
         - stages/robustness.py
         - data/raw/map
         - data/images/map
+        - data/features
         - models
         - streetloc/params.py
         - streetloc/conditions.py

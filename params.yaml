@@ -3,7 +3,8 @@
 
 world:                        # the procedural city (paper II-I)
   seed: 0                     # another seed: another city with the same structure
-  streets: 4                  # ceil(n/2) streets along x, the rest along y
+  streets: 4                  # streets in the grid
+  streets_x: 0                # of which along x (0: half, rounded up), the rest along y
   size_m: 100.0               # side of the square city (100 m x 100 m = 10,000 m²)
   road_width_m: 9.0
   sidewalk_width_m: 3.0
@@ -59,6 +60,7 @@ controller:                   # Braitenberg 3b + street-line following (paper II
   line_gain_heading: 2.0
   max_turn_rate_rps: 1.5
   control_azimuth_steps: 120
+  support_gap_m: 0.15         # a return counts when a neighbouring ray confirms it (rain drops do not)
   track_slip_factor: 3.0
 
 drives:                       # the recorded drives (paper II-J)
@@ -110,6 +112,7 @@ images:                       # PCA 2.5D images, IHS fusion, depth-to-2.5D (pape
   fusion_mode: replace        # replace | blend the IHS intensity with depth
   fusion_weight: 1.0          # blend weight of depth (blend mode)
   depth_stride: 2             # depth pixels kept for depth-to-2.5D
+  thinned_beta: 0.015          # fog-thinned LiDAR views (1/m extinction, two-way); 0: none
   workers: 2
 
 train:                        # the Table I CNN (paper II-K)
@@ -128,8 +131,13 @@ localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
   k: 1
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
+  thinned_views: true         # lidar database also holds the fog-thinned map views
   pca_dims: 128               # features projected on their leading principal components (0: off)
   batch_size: 64
+  index: brute                # brute (exact) | kdtree | hnsw (Faiss graph, for big maps)
+  hnsw_m: 32
+  hnsw_ef_construction: 80
+  hnsw_ef_search: 64
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm,

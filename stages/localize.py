@@ -14,7 +14,8 @@ def main() -> None:
     setup_logging()
     try:
         run_localize_stage(params.localize, params.train, Path("data/raw"), Path("data/images"),
-                           Path("models"), Path("reports/queries"), Path("reports/trajectories"))
+                           Path("models"), Path("reports/queries"), Path("reports/trajectories"),
+                           Path("data/features"))
     except InputError as exc:
         print(f"input error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None

@@ -19,7 +19,8 @@ def main() -> None:
     name = sys.argv[1]
     try:
         run_robustness_variant(params, name, Path("data/raw"), Path("data/images"), Path("models"),
-                               Path("data/robustness") / name, Path("reports/robustness") / f"{name}.json")
+                               Path("data/features"), Path("data/robustness") / name,
+                               Path("reports/robustness") / f"{name}.json")
     except InputError as exc:
         print(f"input error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None

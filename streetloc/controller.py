@@ -13,6 +13,12 @@ Line following: a heading reference ``−atan(k_e·e)`` towards the drive's line
 (``e`` the lateral error, left of travel positive), tracked with gain
 ``k_h``. While avoidance is active, line following is faded out in proportion
 to the stimulus so that it cannot push the robot back into the obstacle.
+
+Return support: a solid obstacle within the threshold is hit by neighbouring
+rays (adjacent azimuths or beams) at nearly the same range, a raindrop or a
+speckle by one ray alone. ``supported_returns`` keeps a return only when one
+of its eight neighbours on the beam × azimuth grid lies within
+``support_gap_m`` of its range, so that rain does not make the robot weave.
 """
 
 from __future__ import annotations
@@ -54,6 +60,20 @@ def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: 
     right = float(np.sum((w * a)[az < 0]) * d_az)
     front = float(np.max(a[np.abs(az) < math.radians(30)], initial=0.0))
     return left, right, front
+
+
+def supported_returns(ranges: np.ndarray, valid: np.ndarray, max_gap_m: float) -> np.ndarray:
+    """The returns (``valid`` on a beams × azimuths grid) that a neighbouring ray confirms:
+    one of the eight adjacent cells holds a return within ``max_gap_m`` of the same range."""
+    r = np.pad(np.where(valid, ranges, np.nan), 1, constant_values=np.nan)
+    h, w = ranges.shape
+    support = np.zeros(ranges.shape, dtype=bool)
+    centre = r[1:-1, 1:-1]
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                support |= np.abs(r[1 + di:1 + di + h, 1 + dj:1 + dj + w] - centre) <= max_gap_m
+    return valid & support
 
 
 def wrap_angle(a: float) -> float:

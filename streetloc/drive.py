@@ -24,12 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from streetloc.conditions import CONDITIONS, Condition, apply_camera_condition, apply_lidar_condition
-from streetloc.controller import AVOIDANCE_FIELD_RAD, drive_command, wheel_speeds, wrap_angle
+from streetloc.controller import (
+    AVOIDANCE_FIELD_RAD,
+    drive_command,
+    supported_returns,
+    wheel_speeds,
+    wrap_angle,
+)
 from streetloc.io import write_depth_png, write_pcd, write_rgb_png
 from streetloc.params import DriveParams, Params
 from streetloc.robot import Robot
 from streetloc.sensors import Camera, Lidar, beam_directions
-from streetloc.world import Street, build_city, generate_city
+from streetloc.world import Street, build_city, generate_city, parts_near
 
 
 @dataclass
@@ -46,7 +52,9 @@ class SimContext:
     static_ids: frozenset[int]
 
     @classmethod
-    def create(cls, params: Params, workdir: Path) -> SimContext:
+    def create(cls, params: Params, workdir: Path, street_index: int | None = None) -> SimContext:
+        """The city (with ``street_index``: only the part the sensors can see from that
+        street, which is what keeps a drive's memory and time independent of the city's size)."""
         import pybullet as pb
 
         client = pb.connect(pb.DIRECT)
@@ -55,7 +63,11 @@ class SimContext:
                                      numSolverIterations=params.sim.solver_iterations,
                                      physicsClientId=client)
         layout = generate_city(params.world)
-        bodies = build_city(client, layout, workdir / "textures")
+        parts = None
+        if street_index is not None:
+            margin = max(params.lidar.max_range_m, params.camera.far_m)
+            parts = parts_near(layout, layout.streets[street_index - 1], margin)
+        bodies = build_city(client, layout, workdir / "textures", parts)
         robot = Robot(client, params.robot, params.lidar, params.camera, workdir)
         return cls(client, params, layout.streets, bodies, robot, Lidar(params.lidar),
                    Camera(params.camera), frozenset(bodies["ground"]))
@@ -77,7 +89,6 @@ class StreetResult:
     collisions: int = 0
     avoidance_activations: int = 0
     wall_s: float = 0.0  # logs and benchmarks only, never written to outputs
-    sensor_wall_s: float = 0.0
 
 
 def street_direction(drive: DriveParams, street_index: int) -> int:
@@ -100,7 +111,6 @@ class Capture:
     rgb: np.ndarray  # (h, w, 3) uint8
     depth_m: np.ndarray  # (h, w) metres, 0 = no reading
     points: np.ndarray  # (m, 3) LiDAR returns in the sensor frame
-    sensor_s: float  # seconds in the raw sensor calls (benchmarks only)
 
 
 def apply_faults(ranges: np.ndarray, valid: np.ndarray, rgb: np.ndarray, depth: np.ndarray,
@@ -125,10 +135,8 @@ def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator,
     (and the drive's sensor faults, if any)."""
     lidar_origin, rot = ctx.robot.sensor_pose(ctx.robot.geometry.lidar_offset)
     cam_eye, _ = ctx.robot.sensor_pose(ctx.robot.geometry.camera_offset)
-    t0 = time.perf_counter()
     scan = ctx.lidar.scan(ctx.client, lidar_origin, rot)
     frame = ctx.camera.render(ctx.client, cam_eye, rot, cond)
-    sensor_s = time.perf_counter() - t0
     ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, ctx.params.lidar.min_range_m, cond, rng)
     rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, frame.sin_elevation,
                                         cond, rng)
@@ -136,18 +144,17 @@ def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator,
         ranges, valid, rgb, depth = apply_faults(ranges, valid, rgb, depth, drive, rng)
     c = ctx.params.camera
     depth[(depth < c.depth_min_m) | (depth > c.depth_max_m)] = 0.0
-    return Capture(rgb, depth, (scan.directions * np.maximum(ranges, 0.0)[..., None])[valid], sensor_s)
+    return Capture(rgb, depth, (scan.directions * np.maximum(ranges, 0.0)[..., None])[valid])
 
 
 def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int,
-                 drive: DriveParams | None = None) -> float:
-    """Capture one frame and write it; returns the seconds spent in the raw sensor calls."""
+                 drive: DriveParams | None = None) -> None:
+    """Capture one frame and write it."""
     cap = capture_frame(ctx, cond, rng, drive)
     name = f"{index:05d}"
     write_rgb_png(out / "rgb" / f"{name}.png", cap.rgb)
     write_depth_png(out / "depth" / f"{name}.png", cap.depth_m)
     write_pcd(out / "lidar" / f"{name}.pcd", cap.points)
-    return cap.sensor_s
 
 
 def drive_street(params: Params, drive_name: str, street_index: int, out: Path) -> StreetResult:
@@ -159,7 +166,7 @@ def drive_street(params: Params, drive_name: str, street_index: int, out: Path) 
     for sub in ("rgb", "depth", "lidar"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="streetloc-sim-") as work:
-        ctx = SimContext.create(params, Path(work))
+        ctx = SimContext.create(params, Path(work), street_index)
         try:
             result = _run(ctx, drive, drive_name, street_index, out, pb)
         finally:
@@ -204,6 +211,8 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
             scan = ctx.lidar.scan(ctx.client, origin, rot, max_range=c.threshold_m + 0.05,
                                   directions=control_dirs)
             ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, p.lidar.min_range_m, cond, rng)
+            if c.support_gap_m > 0:
+                valid = supported_returns(ranges, valid, c.support_gap_m)
             nearest = np.where(valid, ranges, np.inf).min(axis=0)
             pos, quat = ctx.robot.pose()
             yaw = pb.getEulerFromQuaternion(quat)[2]
@@ -228,7 +237,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         while next_target < len(targets) and sign * (s_now - targets[next_target]) >= 0.0 > sign * (
                 s_prev - targets[next_target]):
             index = len(res.frames)
-            res.sensor_wall_s += record_frame(ctx, rng, cond, out, index, drive)
+            record_frame(ctx, rng, cond, out, index, drive)
             roll, pitch, yaw = pb.getEulerFromQuaternion(quat)
             res.frames.append({
                 "local": index, "time_s": t, "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),

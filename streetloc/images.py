@@ -1,7 +1,10 @@
 """The ``images`` stage's logic: every recorded frame → the images the CNN reads.
 
 Per drive, under ``<out>/<drive>/``: ``lidar25d/`` (PCA 2.5D image of the full
-scan), ``lidar25d_fov/`` (the scan cut to the camera's view and depth range),
+scan), ``lidar25d_thinned/`` (the same scan thinned as fog thins it: each return
+kept with the two-way transmission ``exp(-2·β·r)``, ``images.thinned_beta``; the
+map's views as the LiDAR would see them in fog), ``lidar25d_fov/`` (the scan cut
+to the camera's view and depth range),
 ``lidar25d_fov_back/`` (the same for a camera facing backwards, in its own frame),
 ``fusion/`` (IHS RGB-D fusion), ``depth25d/`` (the depth image as a 2.5D
 image) and ``index.csv``, one row per frame of ``poses.csv``. Frames are
@@ -30,7 +33,7 @@ from streetloc.params import ImagesParams
 from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lidar_to_25d_image
 
 log = logging.getLogger("streetloc.images")
-KINDS = ("lidar25d", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
+KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
 DRIVES = ("map", "query")
 
 
@@ -47,6 +50,7 @@ class ImageSpecs:
     fusion_mode: str
     fusion_weight: float
     depth_stride: int
+    thinned_beta: float
 
 
 def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
@@ -63,12 +67,20 @@ def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
         fusion_mode=p.fusion_mode,
         fusion_weight=p.fusion_weight,
         depth_stride=p.depth_stride,
+        thinned_beta=p.thinned_beta,
     )
 
 
-def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: ImageSpecs
+def thin_like_fog(points: np.ndarray, beta: float, rng: np.random.Generator) -> np.ndarray:
+    """The returns a LiDAR would still get through fog of extinction ``beta`` (1/m): each
+    kept with the two-way transmission ``exp(-2·beta·r)`` (as ``conditions`` models fog)."""
+    r = np.linalg.norm(points, axis=1)
+    return points[rng.random(len(points)) < np.exp(-2.0 * beta * r)]
+
+
+def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: ImageSpecs, frame: int = 0
                  ) -> dict[str, np.ndarray]:
-    """The four images of one frame."""
+    """The images of one frame (``frame`` seeds the thinning, so that workers agree)."""
     fov = lidar_in_camera_view(points, s.camera)
     # What a camera facing backwards would see, in its own frame: the database
     # view for a query that drives the street the other way.
@@ -80,6 +92,9 @@ def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: Im
     return {
         "lidar25d": lidar_to_25d_image(points, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
                                        raster=s.raster),
+        "lidar25d_thinned": lidar_to_25d_image(
+            thin_like_fog(points, s.thinned_beta, np.random.default_rng([frame, 11])), s.axes,
+            ground=s.ground, beams=s.beams, noise=s.noise, raster=s.raster) if s.thinned_beta > 0 else blank,
         "lidar25d_fov": lidar_to_25d_image(fov, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
                                            raster=view) if len(fov) else blank,
         "lidar25d_fov_back": lidar_to_25d_image(fov_back, s.axes, ground=s.ground, beams=s.beams,
@@ -103,7 +118,7 @@ def load_frame(raw_drive: Path, frame: int) -> tuple[np.ndarray, np.ndarray, np.
 
 def _process(frame: int, raw_drive: Path, out_drive: Path, specs: ImageSpecs) -> dict:
     points, rgb, depth = load_frame(raw_drive, frame)
-    images = frame_images(points, rgb, depth, specs)
+    images = frame_images(points, rgb, depth, specs, frame)
     name = f"{frame:06d}.png"
     for kind, img in images.items():
         write_rgb_png(out_drive / kind / name, img)

@@ -24,11 +24,23 @@ class InputError(Exception):
     """A stage input that is missing, empty or corrupt; the message names the file."""
 
 
+def remove_stale_temporaries(path: Path) -> None:
+    """Remove what a killed writer of ``path`` left beside it (its temporary or its
+    replaced copy): nothing but one stage writes an output, and DVC runs one at a time."""
+    for pattern in (f".{path.name}.tmp-*", f".{path.name}.old-*"):
+        for stale in sorted(path.parent.glob(pattern)):
+            if stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+            else:
+                stale.unlink(missing_ok=True)
+
+
 @contextlib.contextmanager
 def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield a temporary directory that replaces ``path`` on success only."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
     try:
         yield tmp

@@ -17,14 +17,19 @@ facing the other way — the LiDAR 2.5D image turned by 180° (the 360° scan is
 the same from either heading) and, for ``depth25d``, the LiDAR cut to a
 backward-facing camera's view — so that a query driving a street in the
 opposite direction finds its place; the match then also says the robot
-faces the other way.
+faces the other way. With ``thinned_views`` the ``lidar`` database also holds
+each map view thinned as fog thins a scan (``images.thinned_beta``): in fog the
+far returns are lost, and a clear view of the right place then looks less like
+the query than a thinned one does.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,8 +38,16 @@ import numpy as np
 import pandas as pd
 
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
-from streetloc.io import InputError, atomic_dir, atomic_write_text, read_pcd, tum_lines
-from streetloc.knn import knn_search, vote_and_position
+from streetloc.io import InputError, atomic_dir, atomic_write_bytes, atomic_write_text, read_pcd, tum_lines
+from streetloc.knn import (
+    FeatureIndex,
+    IndexSpec,
+    build_index,
+    load_index,
+    query_index,
+    save_index,
+    vote_and_position,
+)
 from streetloc.params import LocalizeParams, TrainParams
 from streetloc.protocols import PROTOCOLS, protocol_frames
 from streetloc.refine import IcpSpec, icp_relative_pose, refine_pose, yaw_matrix
@@ -51,11 +64,12 @@ class Mode:
     database: str | None = None
     database_back: str | None = None  # the database view facing the other way ("rot180": turn the image)
     query: str | None = None
+    thinned: str | None = None  # fog-thinned database views (with localize.thinned_views)
 
 
 MODES: dict[str, Mode] = {
     "paper": Mode("cnn", "lidar25d", "lidar25d", None, "fusion"),
-    "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d"),
+    "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
     "rgbd": Mode("cnn", "fusion", "fusion", None, "fusion"),
     "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d"),
     "oracle": Mode("oracle"),
@@ -71,39 +85,59 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def _turned_database(db: pd.DataFrame, feats: list[np.ndarray]) -> tuple:
-    """Database arrays, doubled when a turned-round copy of every view was added."""
-    reps = len(feats)
+def database_blocks(mode: Mode, p: LocalizeParams) -> list[tuple[str, bool]]:
+    """The database's blocks of views, in order: (image kind, seen turned round)."""
+    kinds = [mode.database] + ([mode.thinned] if p.thinned_views and mode.thinned else [])
+    blocks = []
+    for kind in kinds:
+        blocks.append((kind, False))
+        if p.rotate_database and mode.database_back is not None:
+            back = kind if mode.database_back == "rot180" else mode.database_back
+            blocks.append((back, True))
+    return blocks
+
+
+def _turned_database(db: pd.DataFrame, turned_blocks: list[bool]) -> tuple:
+    """Database row arrays, one copy of the map frames per block of views."""
+    reps = len(turned_blocks)
     xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
     yaw = db["yaw"].to_numpy()
-    yaw = np.concatenate([yaw, _wrap(yaw + math.pi)]) if reps == 2 else yaw
-    turned = np.repeat(np.arange(reps), len(db)).astype(bool)
-    return (np.concatenate(feats), xy, yaw, np.tile(db["street"].to_numpy(), reps),
-            np.tile(db["frame"].to_numpy(), reps), turned)
+    yaw = np.concatenate([_wrap(yaw + math.pi) if t else yaw for t in turned_blocks])
+    turned = np.repeat(np.array(turned_blocks, dtype=bool), len(db))
+    return (xy, yaw, np.tile(db["street"].to_numpy(), reps), np.tile(db["frame"].to_numpy(), reps),
+            turned)
 
 
-def _image_features(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame,
-                    q_images: Path, model_file: Path | None, p: LocalizeParams
-                    ) -> tuple[list[np.ndarray], np.ndarray]:
-    """Database feature blocks (the views, then the turned views) and the query features."""
-    db_imgs = load_images(db_images, db, mode.database)
-    back = None
-    if p.rotate_database and mode.database_back is not None:
-        back = (np.ascontiguousarray(db_imgs[:, ::-1, ::-1]) if mode.database_back == "rot180"
-                else load_images(db_images, db, mode.database_back))
-    q_imgs = load_images(q_images, queries, mode.query)
+def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
+    """The function from images to the mode's feature rows."""
     if mode.kind == "pixels":
         def embed(imgs: np.ndarray) -> np.ndarray:
             return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
                              for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
-    else:
-        model, _, _ = load_model(model_file)
-        net = inference_network(model)
+        return embed
+    model, _, _ = load_model(model_file)
+    net = inference_network(model)
 
-        def embed(imgs: np.ndarray) -> np.ndarray:
-            return extract_features(model, imgs, p.feature_layer, p.batch_size, net)
-    blocks = [embed(db_imgs)] + ([embed(back)] if back is not None else [])
-    return blocks, embed(q_imgs)
+    def embed(imgs: np.ndarray) -> np.ndarray:
+        return extract_features(model, imgs, p.feature_layer, p.batch_size, net)
+    return embed
+
+
+def index_spec(p: LocalizeParams) -> IndexSpec:
+    return IndexSpec(p.index, p.hnsw_m, p.hnsw_ef_construction, p.hnsw_ef_search)
+
+
+def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: LocalizeParams) -> FeatureIndex:
+    """The K-NN index over the mode's database views (the views, then the turned views)."""
+    if mode.kind == "oracle":  # nearest by true position
+        return build_index(db[["x", "y"]].to_numpy(), p.k, 0)  # exact: it is the floor
+    feats = []
+    for kind, turned in database_blocks(mode, p):
+        imgs = load_images(db_images, db, kind)
+        if turned and mode.database_back == "rot180":  # the 360° scan seen from the other heading
+            imgs = np.ascontiguousarray(imgs[:, ::-1, ::-1])
+        feats.append(embed(imgs))
+    return build_index(np.concatenate(feats), p.k, p.pca_dims, spec=index_spec(p))
 
 
 def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.ndarray, pred_xy: np.ndarray,
@@ -132,14 +166,27 @@ def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.nda
 
 
 def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
-                  model_file: Path | None, p: LocalizeParams) -> pd.DataFrame:
-    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table."""
-    if mode.kind == "oracle":  # nearest by true position
-        feats, q_feats = [db[["x", "y"]].to_numpy()], queries[["x", "y"]].to_numpy()
+                  model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
+                  reuse_index: bool = False) -> pd.DataFrame:
+    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table.
+
+    With ``index_file`` the database index is saved there, or, with ``reuse_index``, read
+    from there instead of being rebuilt from the map images.
+    """
+    embed = _embedder(mode, model_file, p) if mode.kind != "oracle" else None
+    if reuse_index and index_file is not None:
+        index = load_index(index_file, index_spec(p))
     else:
-        feats, q_feats = _image_features(mode, db, db_images, queries, q_images, model_file, p)
-    db_feats, db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, feats)
-    dist, idx = knn_search(db_feats, q_feats, p.k, p.pca_dims if mode.kind != "oracle" else 0)
+        index = database_index(mode, db, db_images, embed, p)
+        if index_file is not None:
+            save_index(index, index_file)
+    turned_blocks = [False] if mode.kind == "oracle" else [t for _, t in database_blocks(mode, p)]
+    if len(turned_blocks) * len(db) != len(index.data):
+        raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
+    db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, turned_blocks)
+    q_feats = (queries[["x", "y"]].to_numpy() if mode.kind == "oracle"
+               else embed(load_images(q_images, queries, mode.query)))
+    dist, idx = query_index(index, q_feats)
     classes = np.unique(db["street"].to_numpy())
     pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
     top = idx[:, 0]
@@ -149,12 +196,29 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
 
 
 def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, q_raw: Path,
-                         sensor_height_m: float, spec: ScanContextSpec) -> pd.DataFrame:
-    """Scan Context retrieval: the best candidate's position; its yaw plus the column shift's."""
+                         sensor_height_m: float, spec: ScanContextSpec, descriptors_file: Path | None = None,
+                         reuse: bool = False) -> pd.DataFrame:
+    """Scan Context retrieval: the best candidate's position; its yaw plus the column shift's.
+
+    The map's descriptors are saved to ``descriptors_file`` (or read from it with ``reuse``)."""
     def describe(drive_dir: Path, rows: pd.DataFrame) -> np.ndarray:
         return np.stack([scan_context(read_pcd(drive_dir / "lidar" / f"{int(f):06d}.pcd"),
                                       sensor_height_m, spec) for f in rows["frame"]])
-    index = ScanContextIndex(describe(db_raw, db), spec)
+    if reuse and descriptors_file is not None:
+        try:
+            with np.load(descriptors_file) as z:
+                descriptors = z["descriptors"]
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            raise InputError(f"{descriptors_file}: missing or corrupt descriptors ({exc})") from None
+        if len(descriptors) != len(db):
+            raise InputError(f"{descriptors_file}: {len(descriptors)} descriptors for {len(db)} map frames")
+    else:
+        descriptors = describe(db_raw, db)
+        if descriptors_file is not None:
+            buf = io.BytesIO()
+            np.savez(buf, descriptors=descriptors)
+            atomic_write_bytes(descriptors_file, buf.getvalue())
+    index = ScanContextIndex(descriptors, spec)
     hits = [index.query(d) for d in describe(q_raw, queries)]
     top = np.array([h[0] for h in hits])
     classes = np.unique(db["street"].to_numpy())
@@ -207,27 +271,37 @@ def trajectory_tum(table: pd.DataFrame, query_poses: pd.DataFrame, db_poses: pd.
 
 
 def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.DataFrame, q_raw: Path,
-                 q_images: Path, models_dir: Path, protocol: str, p: LocalizeParams, sensors: dict
-                 ) -> dict[str, pd.DataFrame]:
-    """Every mode's per-query table for one database and one set of queries."""
+                 q_images: Path, models_dir: Path, protocol: str, p: LocalizeParams, sensors: dict,
+                 index_dir: Path | None = None, reuse_indexes: bool = False) -> dict[str, pd.DataFrame]:
+    """Every mode's per-query table for one database and one set of queries.
+
+    With ``index_dir`` each mode's database index is saved there as
+    ``<protocol>_<mode>.npz`` (or, with ``reuse_indexes``, read from there: the
+    robustness variants search the same map as the ``localize`` stage did).
+    """
     sensor_height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     tables: dict[str, pd.DataFrame] = {}
     for name, mode in MODES.items():
+        index_file = index_dir / f"{protocol}_{name}.npz" if index_dir is not None else None
         if mode.kind == "scancontext":
             tables[name] = localize_scancontext(db, db_raw, queries, q_raw, sensor_height,
-                                                ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]))
+                                                ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]),
+                                                index_file, reuse_indexes)
         elif mode.kind == "icp":
             tables[name] = refine_with_icp(tables["lidar"], db, db_raw, queries, q_raw, IcpSpec())
         else:
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():
                 raise InputError(f"{model_file}: missing (run the train stage first)")
-            tables[name] = localize_mode(mode, db, db_images, queries, q_images, model_file, p)
+            tables[name] = localize_mode(mode, db, db_images, queries, q_images, model_file, p,
+                                         index_file, reuse_indexes)
     return tables
 
 
 def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images_dir: Path,
-                       models_dir: Path, queries_dir: Path, trajectories_dir: Path) -> None:
+                       models_dir: Path, queries_dir: Path, trajectories_dir: Path, index_dir: Path) -> None:
+    """Per-query tables and trajectories of every mode and protocol; the ``drives``
+    protocol's map indexes under ``index_dir`` (read again by the robustness stages)."""
     set_deterministic(tp.seed, tp.threads)
     map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
     poses = {}
@@ -239,12 +313,14 @@ def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images
     if not (raw_dir / "map" / "sensors.json").is_file():
         raise InputError(f"{raw_dir / 'map' / 'sensors.json'}: missing (run the simulate stage first)")
     sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
-    with atomic_dir(queries_dir) as tmp_q, atomic_dir(trajectories_dir) as tmp_t:
+    with atomic_dir(queries_dir) as tmp_q, atomic_dir(trajectories_dir) as tmp_t, \
+            atomic_dir(index_dir) as tmp_i:
         for protocol in PROTOCOLS:
             db, db_drive, queries, q_drive = protocol_frames(protocol, map_index, query_index,
                                                              tp.split_train_fraction, tp.split_seed)
             tables = localize_all(db, raw_dir / db_drive, images_dir / db_drive, queries, raw_dir / q_drive,
-                                  images_dir / q_drive, models_dir, protocol, p, sensors)
+                                  images_dir / q_drive, models_dir, protocol, p, sensors,
+                                  tmp_i if protocol == "drives" else None)
             for name, table in tables.items():
                 atomic_write_text(tmp_q / f"{protocol}_{name}.csv",
                                   table.to_csv(index=False, float_format="%.6f"))

@@ -39,8 +39,11 @@ class WorldParams:
     """The procedural city (paper II-I: ~10,000 m², four streets)."""
 
     seed: int = _num(0, 0, 2**31 - 1)
-    streets: int = _num(4, 2, 8)
-    size_m: float = _num(100.0, 30.0, 400.0)
+    streets: int = _num(4, 2, 40)
+    # Streets along x (the rest run along y); 0: half of them, rounded up. A 10 × 10
+    # grid of about 1 km² is streets 20, streets_x 10, size_m 1000.
+    streets_x: int = _num(0, 0, 39)
+    size_m: float = _num(100.0, 30.0, 2000.0)
     road_width_m: float = _num(9.0, 5.0, 20.0)
     sidewalk_width_m: float = _num(3.0, 1.5, 8.0)
     curb_height_m: float = _num(0.15, 0.0, 0.3)
@@ -113,6 +116,9 @@ class ControllerParams:
     line_gain_heading: float = _num(2.0, 0.0, 20.0)
     max_turn_rate_rps: float = _num(1.5, 0.1, 10.0)
     control_azimuth_steps: int = _num(120, 8, 3600)
+    # A control return counts only when a neighbouring ray confirms it within this gap
+    # (rain drops and speckle are single rays); 0 turns the check off.
+    support_gap_m: float = _num(0.15, 0.0, 2.0)
     # Skid-steer wheels slip sideways while turning; the effective track is
     # wider than the geometric one.
     track_slip_factor: float = _num(3.0, 1.0, 6.0)
@@ -176,6 +182,9 @@ class ImagesParams:
     fusion_mode: str = _choice("replace", ("replace", "blend"))
     fusion_weight: float = _num(1.0, 0.0, 1.0)
     depth_stride: int = _num(2, 1, 16)
+    # Extinction (1/m) of the thinned LiDAR views (lidar25d_thinned: the scan as fog
+    # would thin it); 0: none are made.
+    thinned_beta: float = _num(0.015, 0.0, 1.0)
     workers: int = _num(2, 1, 64)
 
 
@@ -202,8 +211,16 @@ class LocalizeParams:
     feature_layer: str = _choice("pool2", ("pool2", "fc"))
     k: int = _num(1, 1, 100)
     rotate_database: bool = True
+    # The `lidar` database also holds each map view thinned as fog thins it
+    # (images.thinned_beta), so that a query in fog finds its place.
+    thinned_views: bool = True
     pca_dims: int = _num(128, 0, 6272)
     batch_size: int = _num(64, 1, 4096)
+    # The K-NN search structure (streetloc/knn.py): brute force is the exact reference.
+    index: str = _choice("brute", ("brute", "kdtree", "hnsw"))
+    hnsw_m: int = _num(32, 4, 128)
+    hnsw_ef_construction: int = _num(80, 8, 1024)
+    hnsw_ef_search: int = _num(64, 1, 4096)
 
 
 @dataclass(frozen=True)
@@ -230,10 +247,12 @@ class Params:
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
 
 
-def _type_name(tp: Any) -> str:
+def _type_name(tp: Any, plural: bool = False) -> str:
     if typing.get_origin(tp) is tuple:
         args = typing.get_args(tp)
-        return f"a list of {len(args)} {_type_name(args[0])}s"
+        return f"a list of {len(args)} {_type_name(args[0], plural=True)}"
+    if plural:
+        return {int: "integers", float: "numbers", bool: "booleans", str: "strings"}.get(tp, str(tp))
     return {int: "an integer", float: "a number", bool: "true/false", str: "a string"}.get(
         tp, getattr(tp, "__name__", str(tp)))
 
@@ -272,7 +291,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in fields:
-            raise ParamsError(f"{prefix}{key}: unknown key, allowed keys under "
+            raise ParamsError(f"{prefix}{key}: unknown key (got {data[key]!r}), allowed keys under "
                               f"'{prefix.rstrip('.') or 'top level'}': {', '.join(fields)}")
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
@@ -284,7 +303,8 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         elif typing.get_origin(tp) is tuple and typing.get_args(tp)[-1] is Ellipsis:
             item = typing.get_args(tp)[0]
             if not isinstance(value, list) or not value:
-                raise ParamsError(f"{key}: got {value!r}, expected a non-empty list of {_type_name(item)}s")
+                raise ParamsError(f"{key}: got {value!r}, expected a non-empty list of "
+                                  f"{_type_name(item, plural=True)}")
             kwargs[name] = tuple(_check_scalar(f"{key}[{i}]", v, item, {}) for i, v in enumerate(value))
             if len(set(kwargs[name])) != len(value):
                 raise ParamsError(f"{key}: got {value!r}, expected distinct values")
@@ -309,25 +329,40 @@ def _check_consistency(p: Params) -> None:
         try:
             variant_overrides(name)
         except ValueError as exc:
-            raise ParamsError(f"robustness.variants[{i}]: {exc}") from None
-    if p.camera.depth_min_m >= p.camera.depth_max_m:
-        raise ParamsError("camera.depth_min_m: must be below camera.depth_max_m")
-    if p.camera.near_m >= p.camera.far_m or p.camera.depth_max_m > p.camera.far_m:
-        raise ParamsError("camera.far_m: must exceed camera.near_m and camera.depth_max_m")
-    if p.lidar.min_range_m >= p.lidar.max_range_m:
-        raise ParamsError("lidar.min_range_m: must be below lidar.max_range_m")
-    if p.lidar.beams * p.lidar.azimuth_steps > 16383:
-        raise ParamsError("lidar.beams: beams × azimuth_steps must be ≤ 16383 "
-                          "(one rayTestBatch call)")
-    for side in p.world.roadway_obstacle_lateral_m:
-        if abs(side) > p.world.road_width_m / 2 - 0.5:
-            raise ParamsError("world.roadway_obstacle_lateral_m: must lie inside the "
-                              f"roadway, |value| ≤ {p.world.road_width_m / 2 - 0.5}")
+            raise ParamsError(f"robustness.variants[{i}]: got {name!r}, {exc}") from None
+    w, c, lidar = p.world, p.camera, p.lidar
+    if w.streets_x >= w.streets:
+        raise ParamsError(f"world.streets_x: got {w.streets_x}, expected 0 (half) or fewer than "
+                          f"world.streets ({w.streets})")
+    n_x = w.streets_x or -(-w.streets // 2)
+    block = w.size_m / (max(n_x, w.streets - n_x) + 1) - w.road_width_m - 2 * w.sidewalk_width_m
+    if block < 2.0:
+        raise ParamsError(f"world.size_m: got {w.size_m}, too small for {n_x} × {w.streets - n_x} "
+                          f"streets: blocks of {block:.1f} m between the sidewalks, at least 2 m allowed")
+    if p.localize.thinned_views and p.images.thinned_beta <= 0:
+        raise ParamsError("localize.thinned_views: got true, needs the thinned images: "
+                          f"images.thinned_beta > 0 (got {p.images.thinned_beta})")
+    if c.depth_min_m >= c.depth_max_m:
+        raise ParamsError(f"camera.depth_min_m: got {c.depth_min_m}, must be below camera.depth_max_m "
+                          f"({c.depth_max_m})")
+    if c.near_m >= c.far_m or c.depth_max_m > c.far_m:
+        raise ParamsError(f"camera.far_m: got {c.far_m}, must exceed camera.near_m ({c.near_m}) and "
+                          f"camera.depth_max_m ({c.depth_max_m})")
+    if lidar.min_range_m >= lidar.max_range_m:
+        raise ParamsError(f"lidar.min_range_m: got {lidar.min_range_m}, must be below lidar.max_range_m "
+                          f"({lidar.max_range_m})")
+    if lidar.beams * lidar.azimuth_steps > 16383:
+        raise ParamsError(f"lidar.beams: got {lidar.beams}, beams × azimuth_steps "
+                          f"({lidar.azimuth_steps}) must be ≤ 16383 (one rayTestBatch call)")
+    for side in w.roadway_obstacle_lateral_m:
+        if abs(side) > w.road_width_m / 2 - 0.5:
+            raise ParamsError(f"world.roadway_obstacle_lateral_m: got {list(w.roadway_obstacle_lateral_m)}, "
+                              f"must lie inside the roadway, |value| ≤ {w.road_width_m / 2 - 0.5}")
     for name in ("map", "query"):
         d: DriveParams = getattr(p.drives, name)
-        if abs(d.lateral_offset_m) > p.world.road_width_m / 2 - 1.0:
-            raise ParamsError(f"drives.{name}.lateral_offset_m: must keep the robot on the "
-                              f"roadway, |value| ≤ {p.world.road_width_m / 2 - 1.0}")
+        if abs(d.lateral_offset_m) > w.road_width_m / 2 - 1.0:
+            raise ParamsError(f"drives.{name}.lateral_offset_m: got {d.lateral_offset_m}, must keep the "
+                              f"robot on the roadway, |value| ≤ {w.road_width_m / 2 - 1.0}")
 
 
 def params_from_dict(data: dict[str, Any]) -> Params:

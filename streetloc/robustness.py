@@ -37,9 +37,11 @@ def variant_overrides(name: str) -> dict:
                      "dropout_<percent>, noise_<n>cm, exposure_x<factor>, blackout")
 
 
-def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, work_dir, out_json) -> None:
+def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, index_dir, work_dir,
+                           out_json) -> None:
     """Re-record the query drive as the variant, make its images, localize it in every mode
-    against the clear map; write the metrics (same keys as ``metrics.json``)."""
+    against the clear map (the ``localize`` stage's map indexes); write the metrics (same
+    keys as ``metrics.json``)."""
     import json
     from dataclasses import replace
 
@@ -65,7 +67,7 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, w
         tables = localize_all(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map",
                               pd.read_csv(tmp / "images" / "query" / "index.csv"), tmp / "raw" / "query",
                               tmp / "images" / "query", models_dir, "drives", params.localize,
-                              json.loads(sensors_path.read_text()))
+                              json.loads(sensors_path.read_text()), index_dir, reuse_indexes=True)
         atomic_write_text(out_json, to_json({mode: table_metrics(t) for mode, t in tables.items()}))
 
 

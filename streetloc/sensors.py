@@ -65,13 +65,10 @@ class Lidar:
         self.directions = beam_directions(self.elevations, self.azimuths)
 
     def scan(self, client: int, origin: np.ndarray, rotation: np.ndarray,
-             max_range: float | None = None, elevation_mask: np.ndarray | None = None,
-             directions: np.ndarray | None = None) -> LidarScan:
+             max_range: float | None = None, directions: np.ndarray | None = None) -> LidarScan:
         """True ranges from ``origin`` with the sensor rotated by ``rotation`` (3×3)."""
         p = self.params
         dirs = self.directions if directions is None else directions
-        if elevation_mask is not None:
-            dirs = dirs[elevation_mask]
         far = p.max_range_m if max_range is None else max_range
         world = dirs.reshape(-1, 3) @ rotation.T
         start = origin + world * p.min_range_m

@@ -106,15 +106,22 @@ class CityLayout:
     textures: list[np.ndarray] = field(default_factory=list)
 
 
+def street_name(index: int) -> str:
+    """The 1-based street's name: the named streets first, then numbered ones."""
+    return STREET_NAMES[index - 1] if index <= len(STREET_NAMES) else f"Street {index}"
+
+
 def street_grid(p: WorldParams) -> list[Street]:
-    n_x = math.ceil(p.streets / 2)
+    """``streets_x`` (default: half, rounded up) evenly spaced streets along x, the rest along y,
+    each the city's full length: an N × M grid."""
+    n_x = p.streets_x or math.ceil(p.streets / 2)
     n_y = p.streets - n_x
     streets: list[Street] = []
     for k in range(n_x):
-        streets.append(Street(len(streets) + 1, STREET_NAMES[len(streets)], "x",
+        streets.append(Street(len(streets) + 1, street_name(len(streets) + 1), "x",
                               p.size_m * (k + 1) / (n_x + 1), p.size_m))
     for k in range(n_y):
-        streets.append(Street(len(streets) + 1, STREET_NAMES[len(streets)], "y",
+        streets.append(Street(len(streets) + 1, street_name(len(streets) + 1), "y",
                               p.size_m * (k + 1) / (n_y + 1), p.size_m))
     return streets
 
@@ -330,23 +337,46 @@ def _roadway(city: CityLayout, rng: np.random.Generator, p: WorldParams, st: Str
                                    (0.9, 0.9, 0.9, 1)))
 
 
-def write_textures(layout: CityLayout, folder: Path) -> list[Path]:
-    """Facade textures as PNG files (pybullet loads textures from files)."""
+def write_textures(layout: CityLayout, folder: Path, indices: list[int] | None = None) -> list[Path]:
+    """Facade textures (all, or those at ``indices``) as PNG files (pybullet loads textures
+    from files)."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for i, tex in enumerate(layout.textures):
+    for i in range(len(layout.textures)) if indices is None else indices:
+        tex = layout.textures[i]
         path = folder / f"facade_{i:04d}.png"
         cv2.imwrite(str(path), cv2.cvtColor(tex, cv2.COLOR_RGB2BGR))
         paths.append(path)
     return paths
 
 
-def build_city(client: int, layout: CityLayout, texture_dir: Path) -> dict[str, list[int]]:
-    """Create the layout's bodies in a pybullet client; returns body ids per category."""
+def parts_near(layout: CityLayout, street: Street, margin_m: float) -> list[Part]:
+    """The parts that reach within ``margin_m`` of the street's centreline (a corridor
+    as wide as the sensors see): a drive needs no more of the city, so the bodies
+    built per street stay as many as a street's length needs, however big the city."""
+    pos = np.array([p.position[:2] for p in layout.parts]).reshape(-1, 2)
+    reach = np.array([max(p.size[:2]) if p.shape == "box" else p.size[0] for p in layout.parts])
+    if street.axis == "x":
+        along, across = pos[:, 0], pos[:, 1]
+    else:
+        along, across = pos[:, 1], pos[:, 0]
+    # A box's half-diagonal bounds its reach in any direction.
+    reach = reach * math.sqrt(2)
+    near = (np.abs(across - street.coord) <= margin_m + reach) & (along >= -margin_m - reach) & (
+        along <= street.length + margin_m + reach)
+    return [p for p, keep in zip(layout.parts, near) if keep]
+
+
+def build_city(client: int, layout: CityLayout, texture_dir: Path,
+               parts: list[Part] | None = None) -> dict[str, list[int]]:
+    """Create the layout's bodies (or only ``parts`` of it) in a pybullet client; returns body
+    ids per category."""
     import pybullet as pb
 
-    tex_ids = [pb.loadTexture(str(path), physicsClientId=client)
-               for path in write_textures(layout, texture_dir)]
+    parts = layout.parts if parts is None else parts
+    used = sorted({p.texture for p in parts if p.texture >= 0})
+    paths = write_textures(layout, texture_dir, used)
+    tex_ids = dict(zip(used, (pb.loadTexture(str(path), physicsClientId=client) for path in paths)))
     bodies: dict[str, list[int]] = {}
     # The ground: a collision plane drawn as an asphalt sheet (a body with no
     # visual shape would be drawn with pybullet's default checker texture).
@@ -378,7 +408,7 @@ def build_city(client: int, layout: CityLayout, texture_dir: Path) -> dict[str, 
     def cell(part: Part) -> tuple[float, float]:
         return part.position[0] // 20.0, part.position[1] // 20.0
 
-    plain = sorted((p for p in layout.parts if p.texture < 0), key=cell)
+    plain = sorted((p for p in parts if p.texture < 0), key=cell)
     bodies["static"] = []
     for i in range(0, len(plain), MAX_COMPOUND_SHAPES):
         group = plain[i:i + MAX_COMPOUND_SHAPES]
@@ -388,7 +418,7 @@ def build_city(client: int, layout: CityLayout, texture_dir: Path) -> dict[str, 
         vis = pb.createVisualShapeArray(**shape_args(group), **frames(group, "visual"),
                                         rgbaColors=[list(p.rgba) for p in group], physicsClientId=client)
         bodies["static"].append(pb.createMultiBody(0, col, vis, [0, 0, 0], physicsClientId=client))
-    for part in layout.parts:
+    for part in parts:
         if part.texture < 0:
             continue
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=part.size, physicsClientId=client)

@@ -5,7 +5,8 @@
 
 world:                        # the procedural city (paper II-I)
   seed: 0                     # another seed: another city with the same structure
-  streets: 2                  # ceil(n/2) streets along x, the rest along y
+  streets: 2                  # streets in the grid
+  streets_x: 0                # of which along x (0: half, rounded up), the rest along y
   size_m: 40.0               # side of the square city (100 m x 100 m = 10,000 m²)
   road_width_m: 9.0
   sidewalk_width_m: 3.0
@@ -61,6 +62,7 @@ controller:                   # Braitenberg 3b + street-line following (paper II
   line_gain_heading: 2.0
   max_turn_rate_rps: 1.5
   control_azimuth_steps: 60
+  support_gap_m: 0.15
   track_slip_factor: 3.0
 
 drives:                       # the recorded drives (paper II-J)
@@ -112,6 +114,7 @@ images:
   fusion_mode: replace
   fusion_weight: 1.0
   depth_stride: 1
+  thinned_beta: 0.015          # fog-thinned LiDAR views (1/m extinction, two-way); 0: none
   workers: 2
 
 train:                        # the Table I CNN (paper II-K)
@@ -130,8 +133,13 @@ localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
   k: 1
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
+  thinned_views: true         # lidar database also holds the fog-thinned map views
   pca_dims: 128               # features projected on their leading principal components (0: off)
   batch_size: 64
+  index: brute
+  hnsw_m: 32
+  hnsw_ef_construction: 80
+  hnsw_ef_search: 64
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [fog, dropout_25, blackout]

@@ -85,3 +85,34 @@ def test_robot_in_pybullet_steers_around_a_real_obstacle(client, obstacle_y, awa
     assert away * (max(ys) if away > 0 else min(ys)) > 0.2  # swerved away from the box
     assert robot.pose()[0][0] > 4.0  # and drove past it
     assert contacts == 0
+
+
+def test_rain_speckle_is_not_supported_but_a_real_obstacle_is(client):
+    """On the real control scan of a box 0.7 m ahead, under the rain condition's drop hits,
+    the support rule keeps the box's returns and removes the isolated drop returns."""
+    from streetloc.conditions import CONDITIONS, apply_lidar_condition
+    from streetloc.controller import supported_returns
+
+    lp, ctrl = LidarParams(), ControllerParams()
+    add_box(client, (1.2, 0.0, 0.4), (0.2, 0.3, 0.4))
+    lidar = Lidar(lp)
+    az = np.radians(np.arange(ctrl.control_azimuth_steps) * 360.0 / ctrl.control_azimuth_steps)
+    dirs = beam_directions(lidar.elevations[lidar.elevations <= 0], np.degrees(az))
+    origin = np.array([0.5, 0.0, 0.6])
+    scan = lidar.scan(client, origin, np.eye(3), max_range=ctrl.threshold_m + 0.05, directions=dirs)
+    assert scan.valid.sum() >= 10  # the box is hit by several rays
+    box_kept = supported_returns(scan.ranges, scan.valid, ctrl.support_gap_m)
+    assert np.array_equal(box_kept, scan.valid)
+    rng = np.random.default_rng(0)
+    rain_only, box_frac = [], []
+    for _ in range(50):
+        r, v = apply_lidar_condition(scan.ranges, scan.valid, lp.min_range_m, CONDITIONS["rain"], rng)
+        kept = supported_returns(r, v, ctrl.support_gap_m)
+        drops = v & ~scan.valid
+        rain_only.append((kept & drops).sum() / max(drops.sum(), 1))
+        box_frac.append((kept & scan.valid).sum() / scan.valid.sum())
+    assert np.mean(rain_only) < 0.05  # drop returns within 1 m almost never confirmed
+    assert np.mean(box_frac) > 0.9
+    isolated = np.full((4, 10), np.inf)
+    isolated[1, 4] = 0.5
+    assert not supported_returns(isolated, np.isfinite(isolated), 0.15).any()

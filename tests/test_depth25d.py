@@ -36,3 +36,15 @@ def test_lidar_cut_to_the_camera_view():
                         [45.0, 0, 0]])
     inside = lidar_in_camera_view(pts, cam)
     np.testing.assert_allclose(inside, pts[[0, 2]])
+
+
+def test_fog_thinning_keeps_returns_with_the_two_way_transmission():
+    from streetloc.images import thin_like_fog
+
+    rng = np.random.default_rng(0)
+    r = np.repeat([5.0, 20.0], 20000)
+    pts = np.column_stack([r, np.zeros_like(r), np.zeros_like(r)])
+    kept = thin_like_fog(pts, 0.03, rng)
+    for dist in (5.0, 20.0):
+        frac = (kept[:, 0] == dist).sum() / 20000
+        assert abs(frac - np.exp(-2 * 0.03 * dist)) < 0.01

@@ -68,3 +68,45 @@ def test_random_split_is_seeded_and_disjoint():
     a2, _ = random_split(100, 0.7, 3)
     assert len(a) == 70 and len(b) == 30 and not set(a) & set(b)
     np.testing.assert_array_equal(a, a2)
+
+
+@pytest.mark.parametrize("kind", ["kdtree", "hnsw"])
+def test_indexes_agree_with_brute_force(kind):
+    from streetloc.knn import IndexSpec
+
+    rng = np.random.default_rng(0)
+    # Features along smooth curves, as a drive's frames are, plus noise.
+    t = np.linspace(0, 20, 5000)
+    db = np.column_stack([np.sin(t * f + ph) for f, ph in rng.uniform(0.2, 2, (16, 2))])
+    db += rng.normal(0, 0.01, db.shape)
+    q = db[rng.integers(0, len(db), 300)] + rng.normal(0, 0.01, (300, db.shape[1]))
+    ref_d, ref_i = knn_search(db, q, 3)
+    d, i = knn_search(db, q, 3, spec=IndexSpec(kind=kind))
+    assert (i[:, 0] == ref_i[:, 0]).mean() >= 0.99
+    np.testing.assert_allclose(d[:, 0], ref_d[:, 0], rtol=1e-3, atol=1e-4)
+    if kind == "hnsw":  # the graph is built in a fixed order: the same answers every time
+        d2, i2 = knn_search(db, q, 3, spec=IndexSpec(kind=kind))
+        assert np.array_equal(i, i2) and np.array_equal(d, d2)
+
+
+def test_unknown_index_is_rejected():
+    from streetloc.knn import IndexSpec
+
+    with pytest.raises(ValueError, match="brute, kdtree, hnsw"):
+        knn_search(np.zeros((5, 2)), np.zeros((1, 2)), 1, spec=IndexSpec(kind="annoy"))
+
+
+def test_saved_index_answers_like_the_built_one(tmp_path):
+    from streetloc.io import InputError
+    from streetloc.knn import IndexSpec, build_index, load_index, query_index, save_index
+
+    rng = np.random.default_rng(1)
+    db, q = rng.normal(size=(400, 300)), rng.normal(size=(20, 300))
+    index = build_index(db, 2, pca_dims=16)
+    save_index(index, tmp_path / "index.npz")
+    loaded = load_index(tmp_path / "index.npz", IndexSpec())
+    for a, b in zip(query_index(index, q), query_index(loaded, q)):
+        assert np.array_equal(a, b)
+    (tmp_path / "bad.npz").write_bytes(b"truncated")
+    with pytest.raises(InputError, match="bad.npz"):
+        load_index(tmp_path / "bad.npz", IndexSpec())

@@ -31,10 +31,10 @@ def _with(key: str, value):
 
 @pytest.mark.parametrize("key,value,fragment", [
     ("world.streets", "four", "world.streets: got 'four', expected an integer"),
-    ("world.streets", 1, "world.streets: got 1, allowed range [2, 8]"),
+    ("world.streets", 1, "world.streets: got 1, allowed range [2, 40]"),
     ("drives.map.spacing_m", -0.5, "drives.map.spacing_m: got -0.5, allowed range (0.0"),
     ("drives.query.condition", "snow", "drives.query.condition: got 'snow', expected one of clear"),
-    ("world.colour", 3, "world.colour: unknown key"),
+    ("world.colour", 3, "world.colour: unknown key (got 3)"),
     ("lidar.elevation_deg", [15.0, -15.0], "lidar.elevation_deg: got [15.0, -15.0], expected increasing"),
     ("camera.shadows", "yes", "camera.shadows: got 'yes', expected true/false"),
 ])

@@ -180,3 +180,48 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     # A black camera cannot localize; the LiDAR modes do not care.
     assert rob["blackout"]["lidar"] == rob["clear"]["lidar"]
     assert "## Robustness" in (clone / "reports" / "report.md").read_text()
+
+
+def _stage_pids(parent: int) -> list[int]:
+    """The python processes below ``parent`` (the stage dvc started, and its workers)."""
+    import psutil
+
+    return [p.pid for p in psutil.Process(parent).children(recursive=True)]
+
+
+@pytest.mark.parametrize("victim,delay_s", [("stage", 0.0), ("stage", 1.5), ("dvc", 0.5)])
+def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: str, delay_s: float):
+    """SIGKILL the images stage (or dvc itself) mid-run: the stage's outputs are either the
+    previous complete ones or absent, never partial; the next `dvc repro` completes and
+    reproduces the same outputs bit for bit."""
+    import signal
+    import time
+
+    before = _out_hashes(clone)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.Popen(["dvc", "repro", "--force", "images"], cwd=clone, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not any(".tmp-" in p.name for p in (clone / "data").iterdir()):  # the stage is writing
+        assert proc.poll() is None and time.monotonic() < deadline, "the stage never started writing"
+        time.sleep(0.05)
+    time.sleep(delay_s)
+    assert proc.poll() is None, "the stage ended before it could be killed"
+    if victim == "dvc":
+        os.killpg(proc.pid, signal.SIGKILL)
+    else:
+        for pid in _stage_pids(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0
+    images = clone / "data" / "images"
+    if images.exists():  # the previous outputs, complete
+        for drive in ("map", "query"):
+            index = pd.read_csv(images / drive / "index.csv")
+            assert len(list((images / drive / "lidar25d").iterdir())) == len(index)
+    _run(["dvc", "repro"], clone)
+    assert _out_hashes(clone) == before
+    leftovers = [p.name for p in (clone / "data").iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    assert leftovers == []
+    _run(["dvc", "status"], clone)

@@ -21,7 +21,7 @@ def test_variant_names(name, expected):
 def test_unknown_variant_is_a_params_error():
     data = yaml.safe_load((ROOT / "params.yaml").read_text())
     data["robustness"]["variants"] = ["fog", "hail"]
-    with pytest.raises(ParamsError, match=r"robustness.variants\[1\]: unknown variant 'hail'"):
+    with pytest.raises(ParamsError, match=r"robustness.variants\[1\]: got 'hail', unknown variant 'hail'"):
         params_from_dict(data)
 
 

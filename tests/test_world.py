@@ -6,7 +6,7 @@ import numpy as np
 import pybullet as pb
 
 from streetloc.params import WorldParams
-from streetloc.world import build_city, generate_city, street_grid
+from streetloc.world import build_city, generate_city, parts_near, street_grid
 
 
 def _aabbs(params: WorldParams) -> list:
@@ -73,3 +73,27 @@ def test_streets_look_different():
 def test_textures_follow_texture_size():
     city = generate_city(replace(WorldParams(), texture_px=32))
     assert city.textures and all(t.shape == (32, 32, 3) and t.dtype == np.uint8 for t in city.textures)
+
+
+def test_n_by_m_grid_with_numbered_streets_beyond_the_named_ones():
+    streets = street_grid(WorldParams(streets=12, streets_x=5, size_m=600.0))
+    assert [s.axis for s in streets] == ["x"] * 5 + ["y"] * 7
+    assert len({s.name for s in streets}) == 12 and streets[-1].name == "Street 12"
+    assert all(s.length == 600.0 for s in streets)
+    coords = [s.coord for s in streets if s.axis == "y"]
+    np.testing.assert_allclose(np.diff(coords), 600.0 / 8)
+
+
+def test_a_drive_builds_only_the_corridor_its_sensors_see():
+    """In a big city a street's drive loads the parts near that street only; in the
+    default city every part is within sight of every street."""
+    big = generate_city(WorldParams(streets=8, size_m=400.0))
+    st = big.streets[0]
+    kept = parts_near(big, st, 30.0)
+    assert 0 < len(kept) < len(big.parts) / 2
+    kept_ids = {id(p) for p in kept}
+    for part in big.parts:
+        if id(part) not in kept_ids:
+            assert abs(part.position[1] - st.coord) > 30.0  # street 1 runs along x
+    small = generate_city(WorldParams())
+    assert all(len(parts_near(small, s, 80.0)) == len(small.parts) for s in small.streets)
