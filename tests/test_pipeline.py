@@ -197,6 +197,7 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     import signal
     import time
 
+    _run(["dvc", "repro"], clone)  # everything up to date with the clone's params first
     before = _out_hashes(clone)
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
            "DVC_NO_ANALYTICS": "1"}
