@@ -107,6 +107,7 @@ def main() -> None:
     ap.add_argument("--kdtree-max", type=int, default=100_000, help="largest size the KD-tree is timed at")
     ap.add_argument("--synthetic-only", action="store_true")
     ap.add_argument("--csv", default=None, help="also write the figures to this CSV file")
+    ap.add_argument("--plot", default=None, help="also draw them into this PNG file")
     args = ap.parse_args()
     import faiss
 
@@ -152,6 +153,30 @@ def main() -> None:
         import pandas as pd
 
         pd.DataFrame(rows).to_csv(args.csv, index=False, float_format="%.4f")
+    if args.plot:
+        plot(rows, args.plot)
+
+
+def plot(rows: list[dict], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_t, ax_m) = plt.subplots(1, 2, figsize=(10, 4))
+    for kind in dict.fromkeys(r["index"] for r in rows):
+        sub = [r for r in rows if r["index"] == kind]
+        n = [r["rows"] for r in sub]
+        ax_t.loglog(n, [r["p50_ms"] for r in sub], "o-", label=kind)
+        ax_m.loglog(n, [r["index_mib"] for r in sub], "o-", label=kind)
+    ax_t.axhline(1.0, color="grey", ls="--", lw=0.8)
+    ax_t.set(xlabel="database rows", ylabel="one query, p50 (ms)", title="K-NN query time")
+    ax_m.set(xlabel="database rows", ylabel="index memory (MiB)", title="K-NN index memory")
+    for ax in (ax_t, ax_m):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 if __name__ == "__main__":

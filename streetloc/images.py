@@ -35,6 +35,7 @@ from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lid
 log = logging.getLogger("streetloc.images")
 KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
 DRIVES = ("map", "query")
+POSE_COLUMNS = ("frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition")
 
 
 @dataclass(frozen=True)
@@ -135,8 +136,12 @@ def read_drive_inputs(raw_drive: Path) -> tuple[pd.DataFrame, dict]:
         sensors = json.loads((raw_drive / "sensors.json").read_text())
     except (ValueError, json.JSONDecodeError) as exc:
         raise InputError(f"{raw_drive}: unreadable poses.csv or sensors.json ({exc})") from exc
-    if "frame" not in poses.columns:
-        raise InputError(f"{raw_drive / 'poses.csv'}: no 'frame' column")
+    missing = [c for c in POSE_COLUMNS if c not in poses.columns]
+    if missing:
+        raise InputError(f"{raw_drive / 'poses.csv'}: missing column(s) {', '.join(missing)}")
+    if poses[list(POSE_COLUMNS)].isna().any().any():
+        bad = int(poses.index[poses[list(POSE_COLUMNS)].isna().any(axis=1)][0])
+        raise InputError(f"{raw_drive / 'poses.csv'}: empty values in row {bad}")
     return poses, sensors
 
 
@@ -156,7 +161,7 @@ def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams) -> pd.D
             rows = list(tqdm(pool.imap(work, frames, chunksize=16), total=len(frames), desc=desc,
                              unit="frame", disable=None))
     stats = pd.DataFrame(rows)
-    index = poses[["frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition"]].copy()
+    index = poses[list(POSE_COLUMNS)].copy()
     for kind in KINDS:
         index[kind] = [f"{kind}/{f:06d}.png" for f in frames]
     index = index.merge(stats, on="frame", how="left")

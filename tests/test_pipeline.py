@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -127,6 +128,60 @@ def test_images_stage_rejects_a_corrupt_point_cloud(clone: Path, tmp_path: Path)
     proc = subprocess.run([sys.executable, str(ROOT / "stages" / "images.py")], cwd=work, env=env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1 and "000003.pcd" in proc.stderr
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 3])
+
+
+def _drop_column(path: Path, column: str) -> None:
+    pd.read_csv(path).drop(columns=[column]).to_csv(path, index=False)
+
+
+def _nan_cloud(path: Path) -> None:
+    from streetloc.io import write_pcd
+
+    write_pcd(path, np.array([[1.0, 2.0, 0.5], [np.nan, 1.0, 0.2]]))
+
+
+CORRUPTIONS = {  # what is broken → (file to break, how, what the message names)
+    "truncated RGB PNG": ("data/raw/map/rgb/000004.png", _truncate, "data/raw/map/rgb/000004.png"),
+    "truncated depth PNG": ("data/raw/query/depth/000002.png", _truncate, "data/raw/query/depth/000002.png"),
+    "NaN in a point cloud": ("data/raw/map/lidar/000001.pcd", _nan_cloud, "data/raw/map/lidar/000001.pcd"),
+    "missing frame": ("data/raw/query/lidar/000005.pcd", Path.unlink, "data/raw/query/lidar/000005.pcd"),
+    "poses.csv without yaw": ("data/raw/map/poses.csv", lambda p: _drop_column(p, "yaw"), "poses.csv: "
+                              "missing column(s) yaw"),
+}
+
+
+@pytest.mark.parametrize("case", list(CORRUPTIONS))
+def test_images_stage_names_the_broken_input_and_writes_nothing(clone: Path, tmp_path: Path, case: str):
+    rel, corrupt, named = CORRUPTIONS[case]
+    work = tmp_path / "work"
+    shutil.copytree(clone / "data" / "raw", work / "data" / "raw")
+    shutil.copy(clone / "params.yaml", work / "params.yaml")
+    corrupt(work / rel)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "images.py")], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("input error:") and named in last
+    assert not (work / "data" / "images").exists()
+    assert not any(".tmp-" in p.name for p in (work / "data").iterdir())
+
+
+def test_train_stage_names_a_truncated_image(clone: Path, tmp_path: Path):
+    work = tmp_path / "work"
+    shutil.copytree(clone / "data" / "images", work / "data" / "images")
+    shutil.copy(clone / "params.yaml", work / "params.yaml")
+    _truncate(work / "data" / "images" / "map" / "lidar25d" / "000003.png")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "train.py")], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1
+    assert "data/images/map/lidar25d/000003.png" in proc.stderr.strip().splitlines()[-1]
+    assert not (work / "models").exists()
 
 
 METRIC_KEYS = {"n_queries", "street_accuracy", "macro_f1", "paper_mse", "med_m", "mse_m2", "median_m",
