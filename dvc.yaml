@@ -195,6 +195,7 @@ stages:
       - reports/metrics.json
       - reports/per_street.csv
       - reports/robustness.json
+      - reports/benchmarks/knn_scaling.csv
       - streetloc/params.py
       - streetloc/conditions.py
       - streetloc/report.py

@@ -4,7 +4,7 @@ For cities from the paper's 100 m × 100 m (2 × 2 streets) up to 1 km × 1 km
 (10 × 10 streets), each in a fresh process: the time to generate the layout,
 the parts a street's drive builds (its sensor corridor) against the city's,
 and the wall time, frames and peak memory (RSS) of recording the map drive of
-street 1 with one worker; then the wall time per metre of street, whose
+street 1 with one worker; then the wall time per metre driven, whose
 constancy is the goal (simulate grows linearly with street length), and the
 peak memory, which should not grow with the number of streets.
 
@@ -27,7 +27,8 @@ from streetloc.params import load_params
 from streetloc.world import generate_city, parts_near
 size, nx, ny = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 p = load_params("params.yaml")
-p = replace(p, world=replace(p.world, size_m=size, streets=nx + ny, streets_x=nx))
+p = replace(p, world=replace(p.world, size_m=size, streets=nx + ny, streets_x=nx),
+            sim=replace(p.sim, max_time_per_street_s=10000.0))
 t0 = time.perf_counter()
 city = generate_city(p.world)
 gen_s = time.perf_counter() - t0
@@ -36,7 +37,7 @@ with tempfile.TemporaryDirectory() as out:
     res = drive_street(p, "map", 1, Path(out))
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"size_m": size, "grid": f"{nx}x{ny}", "parts": len(city.parts), "parts_built": len(near),
-                  "generate_s": gen_s, "frames": len(res.frames), "street_m": city.streets[0].length,
+                  "generate_s": gen_s, "frames": len(res.frames), "street_m": res.metres,
                   "drive_s": res.wall_s, "peak_rss_mib": rss}))
 """
 
@@ -46,7 +47,7 @@ def main() -> None:
     ap.add_argument("--grids", nargs="+", default=["100:2x2", "200:2x2", "400:4x4", "1000:10x10"])
     args = ap.parse_args()
     print(f"{'city':>8s} {'grid':>6s} {'parts':>7s} {'built':>7s} {'gen s':>6s} {'frames':>7s} "
-          f"{'drive s':>8s} {'ms/m':>7s} {'peak MiB':>9s}")
+          f"{'drive s':>8s} {'ms/m':>7s} {'ms/frame':>9s} {'peak MiB':>9s}")
     rows = []
     for g in args.grids:
         size, grid = g.split(":")
@@ -57,7 +58,8 @@ def main() -> None:
         rows.append(r)
         print(f"{r['size_m']:>7.0f}m {r['grid']:>6s} {r['parts']:>7d} {r['parts_built']:>7d} "
               f"{r['generate_s']:>6.1f} {r['frames']:>7d} {r['drive_s']:>8.1f} "
-              f"{1000 * r['drive_s'] / r['street_m']:>7.0f} {r['peak_rss_mib']:>9.0f}", flush=True)
+              f"{1000 * r['drive_s'] / r['street_m']:>7.0f} {1000 * r['drive_s'] / r['frames']:>9.0f} "
+              f"{r['peak_rss_mib']:>9.0f}", flush=True)
     per_m = [r["drive_s"] / r["street_m"] for r in rows]
     print(f"drive time per metre: {min(per_m) * 1000:.0f}–{max(per_m) * 1000:.0f} ms/m "
           f"(ratio max/min {max(per_m) / min(per_m):.2f}; goal: linear in street length, ratio near 1)")

@@ -14,7 +14,8 @@ def main() -> None:
     setup_logging()
     try:
         run_report_stage(Path("reports/metrics.json"), Path("reports/per_street.csv"), Path("params.yaml"),
-                         Path("reports/robustness.json"), Path("reports/report.md"))
+                         Path("reports/robustness.json"), Path("reports/benchmarks/knn_scaling.csv"),
+                         Path("reports/report.md"))
     except InputError as exc:
         print(f"input error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None

@@ -85,8 +85,25 @@ def _robustness_section(rob: dict) -> list[str]:
             "![Robustness](robustness_plots/robustness.png)"]
 
 
+def _scale_section(knn_csv: Path) -> list[str]:
+    """The K-NN scaling benchmark (``benchmarks/bench_knn.py``, committed figures)."""
+    if not knn_csv.is_file():
+        raise InputError(f"{knn_csv}: missing (python benchmarks/bench_knn.py --csv {knn_csv})")
+    try:
+        df = pd.read_csv(knn_csv)[["rows", "source", "index", "p50_ms", "p95_ms", "index_mib",
+                                   "top1_agreement", "build_s"]]
+    except (ValueError, KeyError) as exc:
+        raise InputError(f"{knn_csv}: not the benchmark's table ({exc})") from None
+    return ["## Scale: K-NN search against database size",
+            "One query at a time, one thread, PCA-128 features (real `lidar` features of the map, "
+            "synthetic streets beyond), brute force (exact) against scikit-learn's KD-tree and Faiss' HNSW "
+            "graph; top-1 agreement is with brute force. Measured by `python benchmarks/bench_knn.py`, "
+            "not by the pipeline.",
+            _md_table(df), f"![K-NN scaling]({knn_csv.with_suffix('.png').relative_to(knn_csv.parents[1])})"]
+
+
 def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
-                 robustness_path: Path | None = None) -> str:
+                 robustness_path: Path | None = None, knn_csv: Path | None = None) -> str:
     for path in (metrics_path, per_street_path, params_path):
         if not path.is_file():
             raise InputError(f"{path}: missing (run the evaluate stage first)")
@@ -128,6 +145,7 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         _md_table(ps),
         *(_robustness_section(json.loads(robustness_path.read_text()))
           if robustness_path is not None and robustness_path.is_file() else []),
+        *(_scale_section(knn_csv) if knn_csv is not None else []),
         "## Figures",
         "![Fig. 8-like panel](images/fig8_panel.png)",
         "![Error CDF](evaluate/error_cdf.png)",
@@ -142,7 +160,8 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
 
 
 def run_report_stage(metrics_path: Path, per_street_path: Path, params_path: Path, robustness_path: Path,
-                     out: Path) -> None:
+                     knn_csv: Path, out: Path) -> None:
     if not robustness_path.is_file():
         raise InputError(f"{robustness_path}: missing (run the robustness_summary stage first)")
-    atomic_write_text(out, build_report(metrics_path, per_street_path, params_path, robustness_path))
+    atomic_write_text(out, build_report(metrics_path, per_street_path, params_path, robustness_path,
+                                        knn_csv))
