@@ -25,7 +25,7 @@ import torch  # noqa: E402
 from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
 from streetloc.io import read_pcd  # noqa: E402
 from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
-from streetloc.localize import MODES, PIXELS_SIZE  # noqa: E402
+from streetloc.localize import MODES, PIXELS_SIZE, database_blocks  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
 from streetloc.refine import icp_relative_pose, yaw_matrix  # noqa: E402
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
@@ -47,7 +47,7 @@ def main() -> None:
     map_scans: dict = {}
     icp_only: list = []
     print(f"one query: features + K-NN (k={p.localize.k}), 1 thread, {len(q_rows)} queries, "
-          f"database {len(db)} frames (x2 with turned views where the mode has them)")
+          f"database {len(db)} frames (times the turned and thinned views where the mode has them)")
     sensors = json.loads((Path("data/raw/map") / "sensors.json").read_text())
     height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     sc_spec = ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"])
@@ -78,10 +78,11 @@ def main() -> None:
                 f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net)
                 _, idx = query_index(index, f)
                 top = int(idx[0, 0]) % len(db)
+                turned = (int(idx[0, 0]) // len(db)) % 2 == 1  # blocks: view, turned view, ...
                 m_pts = map_scans.setdefault(top, read_pcd(
                     Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
                 t1 = time.perf_counter()
-                icp_relative_pose(pts, m_pts, yaw_matrix(0.0 if idx[0, 0] < len(db) else np.pi))
+                icp_relative_pose(pts, m_pts, yaw_matrix(np.pi if turned else 0.0))
                 times.append(time.perf_counter() - t0)
                 icp_only.append(time.perf_counter() - t1)
         else:
@@ -100,8 +101,8 @@ def main() -> None:
                 def embed(imgs, model=model, net=net):
                     return extract_features(model, imgs, p.localize.feature_layer, network=net)
             db_feats = embed(db_imgs)
-            if p.localize.rotate_database and mode.database_back is not None:
-                db_feats = np.concatenate([db_feats, db_feats])  # same size as the turned database
+            # As many rows as the mode's database (turned and thinned views included).
+            db_feats = np.concatenate([db_feats] * len(database_blocks(mode, p.localize)))
             reps = len(db_feats) // len(db)
             streets = np.tile(db["street"].to_numpy(), reps)
             xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
