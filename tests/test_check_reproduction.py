@@ -1,0 +1,29 @@
+import importlib.util
+
+from tests.conftest import ROOT
+
+spec = importlib.util.spec_from_file_location("check_reproduction",
+                                              ROOT / "scripts" / "check_reproduction.py")
+check = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(check)
+
+
+def _lock(md5: str) -> dict:
+    return {"stages": {"train": {"deps": [{"path": "data/images", "md5": "a"}],
+                                 "outs": [{"path": "models", "md5": md5}],
+                                 "params": {"train": {"epochs": 4}}}}}
+
+
+def test_identical_locks_and_metrics_pass():
+    assert check.lock_differences(_lock("x"), _lock("x")) == []
+    m = {"drives": {"lidar": {"street_accuracy": 1.0, "med_m": 1.1, "recall1_5m": 1.0}}}
+    assert check.metric_differences("metrics.json", m, m) == []
+
+
+def test_a_changed_output_hash_or_headline_metric_is_reported():
+    diff = check.lock_differences(_lock("x"), _lock("y"))
+    assert diff == ["dvc.lock: train out models: x -> y"]
+    old = {"drives": {"lidar": {"street_accuracy": 1.0, "med_m": 1.1, "recall1_5m": 1.0}}}
+    new = {"drives": {"lidar": {"street_accuracy": 0.99, "med_m": 1.1, "recall1_5m": 1.0}}}
+    assert check.metric_differences("metrics.json", old, new) == [
+        "metrics.json: drives.lidar.street_accuracy: committed 1.0, reproduced 0.99"]
