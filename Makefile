@@ -29,7 +29,7 @@ test: setup
 	$(BIN)/python -m pytest
 
 lint: setup
-	$(BIN)/ruff check streetloc stages tests benchmarks
+	$(BIN)/ruff check streetloc stages tests benchmarks scripts
 
 bench: setup
 	$(BIN)/python benchmarks/bench_simulate.py
