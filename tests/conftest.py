@@ -14,6 +14,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SMOKE_PARAMS = ROOT / "tests" / "smoke.params.yaml"
 
 
+def params_with(key: str, value) -> dict:
+    """The committed params.yaml as a mapping, with the dotted ``key`` set to ``value``."""
+    import yaml
+
+    data = yaml.safe_load((ROOT / "params.yaml").read_text())
+    *path, last = key.split(".")
+    node = data
+    for k in path:
+        node = node[k]
+    node[last] = value
+    return data
+
+
 @pytest.fixture(scope="session")
 def smoke_params() -> Params:
     return load_params(SMOKE_PARAMS)

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from streetloc.params import Params, ParamsError, load_params, params_from_dict
-from tests.conftest import ROOT, SMOKE_PARAMS
+from tests.conftest import ROOT, SMOKE_PARAMS, params_with
 
 
 def test_committed_params_are_the_schema_defaults():
@@ -17,16 +17,6 @@ def test_smoke_params_are_complete_and_valid():
     data = yaml.safe_load(SMOKE_PARAMS.read_text())
     assert set(data) == set(yaml.safe_load((ROOT / "params.yaml").read_text()))
     assert load_params(SMOKE_PARAMS).world.streets == 2
-
-
-def _with(key: str, value):
-    data = yaml.safe_load((ROOT / "params.yaml").read_text())
-    *path, last = key.split(".")
-    node = data
-    for k in path:
-        node = node[k]
-    node[last] = value
-    return data
 
 
 @pytest.mark.parametrize("key,value,fragment", [
@@ -40,13 +30,13 @@ def _with(key: str, value):
 ])
 def test_bad_values_name_the_key(key, value, fragment):
     with pytest.raises(ParamsError) as err:
-        params_from_dict(_with(key, value))
+        params_from_dict(params_with(key, value))
     assert fragment in str(err.value)
     assert "\n" not in str(err.value)
 
 
 def test_too_many_rays_per_batch_rejected():
-    data = _with("lidar.beams", 64)
+    data = params_with("lidar.beams", 64)
     data["lidar"]["azimuth_steps"] = 256  # 16384 rays: pybullet returns nothing
     with pytest.raises(ParamsError, match="16383"):
         params_from_dict(data)
@@ -57,7 +47,7 @@ def test_too_many_rays_per_batch_rejected():
     ("drives.map.condition", "hail"), ("sim.unknown_key", 1),
 ])
 def test_stage_rejects_bad_params_with_exit_2_and_writes_nothing(tmp_path: Path, key, value):
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(_with(key, value)))
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params_with(key, value)))
     proc = subprocess.run([sys.executable, str(ROOT / "stages" / "simulate.py")], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from streetloc.params import ParamsError, params_from_dict
-from tests.conftest import ROOT
+from tests.conftest import ROOT, params_with
 
 # (dotted key to set, bad value, fragment of the expected message: the allowed values or rule)
 BAD_PARAMS = [
@@ -72,16 +72,6 @@ BAD_PARAMS = [
 ]
 
 
-def _with(key: str, value):
-    data = yaml.safe_load((ROOT / "params.yaml").read_text())
-    *path, last = key.split(".")
-    node = data
-    for k in path:
-        node = node[k]
-    node[last] = value
-    return data
-
-
 def test_at_least_thirty_bad_params_across_every_section():
     sections = {key.split(".")[0] for key, _, _ in BAD_PARAMS}
     assert len(BAD_PARAMS) >= 30
@@ -92,7 +82,7 @@ def test_at_least_thirty_bad_params_across_every_section():
                          ids=[f"{k}={v!r}" for k, v, _ in BAD_PARAMS])
 def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed):
     with pytest.raises(ParamsError) as err:
-        params_from_dict(_with(key, value))
+        params_from_dict(params_with(key, value))
     msg = str(err.value)
     assert "\n" not in msg
     assert msg.startswith(key)
@@ -108,7 +98,7 @@ STAGES = ["simulate", "images", "train", "localize", "evaluate", "report", "robu
 
 @pytest.mark.parametrize("stage", STAGES + ["robustness"])
 def test_every_stage_exits_2_on_bad_params_and_writes_nothing(tmp_path: Path, stage):
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(_with("camera.depth_min_m", 45.0)))
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params_with("camera.depth_min_m", 45.0)))
     args = [sys.executable, str(ROOT / "stages" / f"{stage}.py")] + (["fog"] if stage == "robustness" else [])
     proc = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
