@@ -4,12 +4,15 @@ stages:
     deps:
       - stages/simulate.py
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/world.py
       - streetloc/robot.py
       - streetloc/sensors.py
       - streetloc/controller.py
       - streetloc/drive.py
+      - streetloc/faults.py
       - streetloc/simulate.py
       - streetloc/plots.py
       - streetloc/io.py
@@ -34,6 +37,8 @@ stages:
       - stages/images.py
       - data/raw
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/pca25d.py
       - streetloc/ihs.py
@@ -53,6 +58,8 @@ stages:
       - stages/train.py
       - data/images
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/cnn.py
       - streetloc/protocols.py
@@ -72,6 +79,8 @@ stages:
       - data/images
       - models
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/cnn.py
       - streetloc/knn.py
@@ -99,6 +108,8 @@ stages:
       - stages/evaluate.py
       - reports/queries
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/evaluate.py
       - streetloc/localize.py
@@ -126,16 +137,21 @@ stages:
       deps:
         - stages/robustness.py
         - data/raw/map
+        - data/raw/query
         - data/images/map
         - data/features
+        - reports/queries
         - models
         - streetloc/params.py
+        - streetloc/entry.py
+        - streetloc/logs.py
         - streetloc/conditions.py
         - streetloc/world.py
         - streetloc/robot.py
         - streetloc/sensors.py
         - streetloc/controller.py
         - streetloc/drive.py
+        - streetloc/faults.py
         - streetloc/simulate.py
         - streetloc/pca25d.py
         - streetloc/ihs.py
@@ -176,6 +192,8 @@ stages:
       - reports/metrics.json
       - reports/robustness
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/robustness.py
       - streetloc/plots.py
@@ -197,6 +215,8 @@ stages:
       - reports/robustness.json
       - reports/benchmarks/knn_scaling.csv
       - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/report.py
       - streetloc/io.py

@@ -34,6 +34,8 @@ from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lid
 
 log = logging.getLogger("streetloc.images")
 KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
+KIND_SENSOR = {"lidar25d": "lidar", "lidar25d_thinned": "lidar", "lidar25d_fov": "lidar",
+               "lidar25d_fov_back": "lidar", "fusion": "camera", "depth25d": "camera"}
 DRIVES = ("map", "query")
 POSE_COLUMNS = ("frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition")
 
@@ -79,51 +81,63 @@ def thin_like_fog(points: np.ndarray, beta: float, rng: np.random.Generator) -> 
     return points[rng.random(len(points)) < np.exp(-2.0 * beta * r)]
 
 
-def frame_images(points: np.ndarray, rgb: np.ndarray, depth_m: np.ndarray, s: ImageSpecs, frame: int = 0
-                 ) -> dict[str, np.ndarray]:
-    """The images of one frame (``frame`` seeds the thinning, so that workers agree)."""
-    fov = lidar_in_camera_view(points, s.camera)
-    # What a camera facing backwards would see, in its own frame: the database
-    # view for a query that drives the street the other way.
-    fov_back = lidar_in_camera_view(points * np.array([-1.0, -1.0, 1.0]), s.camera)
+def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.ndarray | None,
+                 s: ImageSpecs, frame: int = 0, kinds: tuple[str, ...] = KINDS) -> dict[str, np.ndarray]:
+    """The images of one frame, of ``kinds`` (``frame`` seeds the thinning, so that workers
+    agree); a kind's sensor may be None when the kind is not asked for."""
     blank = np.zeros((s.raster.size_px, s.raster.size_px, 3), np.uint8)
     # The camera's wedge fills a forward-looking image (heading axes only: the
     # paper's PCA axes centre every scan on its centroid).
     view = replace(s.raster, forward=s.axes == "heading")
-    return {
-        "lidar25d": lidar_to_25d_image(points, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
-                                       raster=s.raster),
-        "lidar25d_thinned": lidar_to_25d_image(
-            thin_like_fog(points, s.thinned_beta, np.random.default_rng([frame, 11])), s.axes,
-            ground=s.ground, beams=s.beams, noise=s.noise, raster=s.raster) if s.thinned_beta > 0 else blank,
-        "lidar25d_fov": lidar_to_25d_image(fov, s.axes, ground=s.ground, beams=s.beams, noise=s.noise,
-                                           raster=view) if len(fov) else blank,
-        "lidar25d_fov_back": lidar_to_25d_image(fov_back, s.axes, ground=s.ground, beams=s.beams,
-                                                noise=s.noise, raster=view) if len(fov_back) else blank,
-        "fusion": fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m, depth_max_m=s.camera.depth_max_m,
-                            mode=s.fusion_mode, weight=s.fusion_weight, size_px=s.raster.size_px),
-        "depth25d": depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise,
-                                       raster=view, stride=s.depth_stride)
+
+    def lidar_image(pts: np.ndarray, raster: RasterSpec) -> np.ndarray:
+        if not len(pts):
+            return blank
+        return lidar_to_25d_image(pts, s.axes, ground=s.ground, beams=s.beams, noise=s.noise, raster=raster)
+
+    makers = {
+        "lidar25d": lambda: lidar_image(points, s.raster),
+        "lidar25d_thinned": lambda: lidar_image(
+            thin_like_fog(points, s.thinned_beta, np.random.default_rng([frame, 11])), s.raster)
+        if s.thinned_beta > 0 else blank,
+        "lidar25d_fov": lambda: lidar_image(lidar_in_camera_view(points, s.camera), view),
+        # What a camera facing backwards would see, in its own frame: the database
+        # view for a query that drives the street the other way.
+        "lidar25d_fov_back": lambda: lidar_image(
+            lidar_in_camera_view(points * np.array([-1.0, -1.0, 1.0]), s.camera), view),
+        "fusion": lambda: fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m,
+                                    depth_max_m=s.camera.depth_max_m, mode=s.fusion_mode,
+                                    weight=s.fusion_weight, size_px=s.raster.size_px),
+        "depth25d": lambda: depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise,
+                                               raster=view, stride=s.depth_stride)
         if (depth_m > 0).any() else blank,
     }
+    return {kind: makers[kind]() for kind in kinds}
 
 
-def load_frame(raw_drive: Path, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def load_frame(raw_drive: Path, frame: int, sensors: tuple[str, ...] = ("lidar", "camera")
+               ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """A frame's (points, rgb, depth); None for a sensor not in ``sensors``."""
     name = f"{frame:06d}"
-    points = read_pcd(raw_drive / "lidar" / f"{name}.pcd")
-    if len(points) == 0:
-        raise InputError(f"{raw_drive / 'lidar' / f'{name}.pcd'}: empty or corrupt point cloud")
-    rgb = read_rgb_png(raw_drive / "rgb" / f"{name}.png")
-    return points, rgb, read_depth_png(raw_drive / "depth" / f"{name}.png")
+    points = rgb = depth = None
+    if "lidar" in sensors:
+        points = read_pcd(raw_drive / "lidar" / f"{name}.pcd")
+        if len(points) == 0:
+            raise InputError(f"{raw_drive / 'lidar' / f'{name}.pcd'}: empty or corrupt point cloud")
+    if "camera" in sensors:
+        rgb = read_rgb_png(raw_drive / "rgb" / f"{name}.png")
+        depth = read_depth_png(raw_drive / "depth" / f"{name}.png")
+    return points, rgb, depth
 
 
-def _process(frame: int, raw_drive: Path, out_drive: Path, specs: ImageSpecs) -> dict:
-    points, rgb, depth = load_frame(raw_drive, frame)
-    images = frame_images(points, rgb, depth, specs, frame)
+def _process(frame: int, raw_drive: Path, out_drive: Path, specs: ImageSpecs, kinds: tuple[str, ...]) -> dict:
+    sensors = tuple(sorted({KIND_SENSOR[k] for k in kinds}))
+    points, rgb, depth = load_frame(raw_drive, frame, sensors)
+    images = frame_images(points, rgb, depth, specs, frame, kinds)
     name = f"{frame:06d}.png"
     for kind, img in images.items():
         write_rgb_png(out_drive / kind / name, img)
-    return {"frame": frame, "lidar_points": len(points),
+    return {"frame": frame, **({"lidar_points": len(points)} if points is not None else {}),
             **{f"{k}_pixels": int((img.any(axis=2)).sum()) for k, img in images.items()}}
 
 
@@ -145,14 +159,16 @@ def read_drive_inputs(raw_drive: Path) -> tuple[pd.DataFrame, dict]:
     return poses, sensors
 
 
-def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams) -> pd.DataFrame:
-    """All frames of one drive; returns the index table aligned with ``poses.csv``."""
+def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams, kinds: tuple[str, ...] = KINDS
+                      ) -> pd.DataFrame:
+    """All frames of one drive, images of ``kinds`` (reading only their sensors' frames);
+    returns the index table aligned with ``poses.csv``."""
     poses, sensors = read_drive_inputs(raw_drive)
     specs = image_specs(p, sensors)
-    for kind in KINDS:
+    for kind in kinds:
         (out_drive / kind).mkdir(parents=True, exist_ok=True)
     frames = poses["frame"].astype(int).tolist()
-    work = partial(_process, raw_drive=raw_drive, out_drive=out_drive, specs=specs)
+    work = partial(_process, raw_drive=raw_drive, out_drive=out_drive, specs=specs, kinds=kinds)
     desc = f"images {raw_drive.name}"
     if p.workers <= 1:
         rows = [work(f) for f in tqdm(frames, desc=desc, unit="frame", disable=None)]
@@ -162,7 +178,7 @@ def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams) -> pd.D
                              unit="frame", disable=None))
     stats = pd.DataFrame(rows)
     index = poses[list(POSE_COLUMNS)].copy()
-    for kind in KINDS:
+    for kind in kinds:
         index[kind] = [f"{kind}/{f:06d}.png" for f in frames]
     index = index.merge(stats, on="frame", how="left")
     atomic_write_text(out_drive / "index.csv", index.to_csv(index=False, float_format="%.6f"))

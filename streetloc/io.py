@@ -74,6 +74,27 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
 
 
+def atomic_write_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """Arrays as an (uncompressed) ``.npz``, written atomically."""
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def read_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz``; ``InputError`` names a missing or corrupt file (``what`` it
+    should hold)."""
+    import zipfile
+
+    try:
+        with np.load(path) as z:
+            return {key: z[key] for key in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{path}: missing or corrupt {what} ({exc})") from None
+
+
 def to_json(data: Any) -> str:
     return json.dumps(data, indent=2, sort_keys=False) + "\n"
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import io
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,26 +113,23 @@ def index_over(data: np.ndarray, projection: Projection | None, k: int, spec: In
 
 def save_index(index: FeatureIndex, path: Path) -> None:
     """The index's arrays as ``.npz`` (the search structure is rebuilt on load)."""
-    from streetloc.io import atomic_write_bytes
+    from streetloc.io import atomic_write_npz
 
     arrays = {"data": index.data, "k": np.array(index.k)}
     if index.projection is not None:
         arrays.update(mean=index.projection.mean, components=index.projection.components)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_npz(path, **arrays)
 
 
 def load_index(path: Path, spec: IndexSpec) -> FeatureIndex:
     """An index saved by :func:`save_index`; ``InputError`` names an unreadable file."""
-    from streetloc.io import InputError
+    from streetloc.io import InputError, read_npz
 
-    try:
-        with np.load(path) as z:
-            projection = Projection(z["mean"], z["components"]) if "mean" in z else None
-            return index_over(z["data"], projection, int(z["k"]), spec)
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{path}: missing or corrupt feature index ({exc})") from None
+    z = read_npz(path, "feature index")
+    if not {"data", "k"} <= set(z):
+        raise InputError(f"{path}: missing or corrupt feature index (no 'data' or 'k' array)")
+    projection = Projection(z["mean"], z["components"]) if "mean" in z else None
+    return index_over(z["data"], projection, int(z["k"]), spec)
 
 
 def query_index(index: FeatureIndex, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -25,11 +25,9 @@ the query than a thinned one does.
 
 from __future__ import annotations
 
-import io
 import json
 import logging
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +36,15 @@ import numpy as np
 import pandas as pd
 
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
-from streetloc.io import InputError, atomic_dir, atomic_write_bytes, atomic_write_text, read_pcd, tum_lines
+from streetloc.io import (
+    InputError,
+    atomic_dir,
+    atomic_write_npz,
+    atomic_write_text,
+    read_npz,
+    read_pcd,
+    tum_lines,
+)
 from streetloc.knn import (
     FeatureIndex,
     IndexSpec,
@@ -79,6 +85,16 @@ MODES: dict[str, Mode] = {
     "lidar_icp": Mode("icp"),
 }
 PIXELS_SIZE = 56  # the `pixels` baseline's downsampled image side
+
+
+def query_sensor(name: str) -> str:
+    """The query-drive recording a mode reads: ``lidar``, ``camera`` or only the ``poses``."""
+    mode = MODES[name]
+    if mode.kind in ("scancontext", "icp"):
+        return "lidar"
+    if mode.kind == "oracle":
+        return "poses"
+    return {"lidar25d": "lidar", "fusion": "camera", "depth25d": "camera"}[mode.query]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -128,7 +144,7 @@ def index_spec(p: LocalizeParams) -> IndexSpec:
 
 
 def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: LocalizeParams) -> FeatureIndex:
-    """The K-NN index over the mode's database views (the views, then the turned views)."""
+    """The K-NN index over the mode's database views, block after block (``database_blocks``)."""
     if mode.kind == "oracle":  # nearest by true position
         return build_index(db[["x", "y"]].to_numpy(), p.k, 0)  # exact: it is the floor
     feats = []
@@ -205,19 +221,14 @@ def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, 
         return np.stack([scan_context(read_pcd(drive_dir / "lidar" / f"{int(f):06d}.pcd"),
                                       sensor_height_m, spec) for f in rows["frame"]])
     if reuse and descriptors_file is not None:
-        try:
-            with np.load(descriptors_file) as z:
-                descriptors = z["descriptors"]
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            raise InputError(f"{descriptors_file}: missing or corrupt descriptors ({exc})") from None
-        if len(descriptors) != len(db):
-            raise InputError(f"{descriptors_file}: {len(descriptors)} descriptors for {len(db)} map frames")
+        descriptors = read_npz(descriptors_file, "descriptors").get("descriptors")
+        if descriptors is None or len(descriptors) != len(db):
+            raise InputError(f"{descriptors_file}: {0 if descriptors is None else len(descriptors)} "
+                             f"descriptors for {len(db)} map frames")
     else:
         descriptors = describe(db_raw, db)
         if descriptors_file is not None:
-            buf = io.BytesIO()
-            np.savez(buf, descriptors=descriptors)
-            atomic_write_bytes(descriptors_file, buf.getvalue())
+            atomic_write_npz(descriptors_file, descriptors=descriptors)
     index = ScanContextIndex(descriptors, spec)
     hits = [index.query(d) for d in describe(q_raw, queries)]
     top = np.array([h[0] for h in hits])
@@ -272,16 +283,22 @@ def trajectory_tum(table: pd.DataFrame, query_poses: pd.DataFrame, db_poses: pd.
 
 def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.DataFrame, q_raw: Path,
                  q_images: Path, models_dir: Path, protocol: str, p: LocalizeParams, sensors: dict,
-                 index_dir: Path | None = None, reuse_indexes: bool = False) -> dict[str, pd.DataFrame]:
-    """Every mode's per-query table for one database and one set of queries.
+                 index_dir: Path | None = None, reuse_indexes: bool = False,
+                 modes: tuple[str, ...] = tuple(MODES)) -> dict[str, pd.DataFrame]:
+    """The per-query table of each of ``modes`` for one database and one set of queries.
 
     With ``index_dir`` each mode's database index is saved there as
     ``<protocol>_<mode>.npz`` (or, with ``reuse_indexes``, read from there: the
     robustness variants search the same map as the ``localize`` stage did).
+    ``lidar_icp`` refines the ``lidar`` mode's answers, so it needs that mode too.
     """
+    if "lidar_icp" in modes and "lidar" not in modes:
+        raise ValueError("mode lidar_icp refines mode lidar's answers: ask for both")
     sensor_height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     tables: dict[str, pd.DataFrame] = {}
     for name, mode in MODES.items():
+        if name not in modes:
+            continue
         index_file = index_dir / f"{protocol}_{name}.npz" if index_dir is not None else None
         if mode.kind == "scancontext":
             tables[name] = localize_scancontext(db, db_raw, queries, q_raw, sensor_height,

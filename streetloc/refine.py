@@ -28,12 +28,12 @@ def icp_relative_pose(query_points: np.ndarray, map_points: np.ndarray, init: np
 
     def cloud(points: np.ndarray):
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
-        pcd = pcd.voxel_down_sample(spec.voxel_m)
-        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
-        pcd.orient_normals_towards_camera_location(np.zeros(3))  # deterministic normal signs
-        return pcd
+        return pcd.voxel_down_sample(spec.voxel_m)
 
     source, target = cloud(query_points), cloud(map_points)
+    # Point-to-plane reads the target's normals only (estimating the source's cost half the time).
+    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
+    target.orient_normals_towards_camera_location(np.zeros(3))  # deterministic normal signs
     result = o3d.pipelines.registration.registration_icp(
         source, target, spec.max_correspondence_m, init,
         o3d.pipelines.registration.TransformationEstimationPointToPlane(),

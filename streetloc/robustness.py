@@ -1,4 +1,4 @@
-"""Robustness sweeps: the query drive re-recorded under another condition or a sensor fault.
+"""Robustness sweeps: the query drive under another condition or with a sensor fault.
 
 Variant names (``robustness.variants``):
 
@@ -8,9 +8,20 @@ Variant names (``robustness.variants``):
 * ``exposure_x<factor>``: the camera's exposure multiplied by the factor;
 * ``blackout``: the camera delivers black images and no depth.
 
-Each variant re-records only the query drive (same route, seed and everything
-else) and localizes it against the unchanged clear map with the models of the
-``drives`` protocol.
+Each variant localizes a query drive (same route, seed and everything else)
+against the unchanged clear map with the models of the ``drives`` protocol:
+
+* a condition re-records the query drive under it;
+* a sensor fault faults the clear query recording's frames (a fault acts on what
+  a sensor delivers, never on the controller, so driving again would give the
+  same trajectory: :mod:`streetloc.faults`).
+
+A mode whose query recording is byte-identical to the clear drive's (the LiDAR
+modes under a camera fault, at dusk or at night; the camera modes under a LiDAR
+fault; the oracle whenever the trajectory is the same) would answer exactly as it
+did on the clear drive, so its per-query table is the ``localize`` stage's one
+(``<out>/modes.json`` says which modes were run and which were taken so). Only
+the re-recorded or faulted sensors' frames and their images are written.
 """
 
 from __future__ import annotations
@@ -37,38 +48,66 @@ def variant_overrides(name: str) -> dict:
                      "dropout_<percent>, noise_<n>cm, exposure_x<factor>, blackout")
 
 
-def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, index_dir, work_dir,
-                           out_json) -> None:
-    """Re-record the query drive as the variant, make its images, localize it in every mode
-    against the clear map (the ``localize`` stage's map indexes); write the metrics (same
-    keys as ``metrics.json``)."""
+def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, index_dir, queries_dir,
+                           work_dir, out_json) -> None:
+    """Record (or fault) the variant's query drive, make the images its changed sensors feed,
+    localize it in every mode against the clear map (the ``localize`` stage's map indexes);
+    write the metrics (same keys as ``metrics.json``)."""
     import json
+    import shutil
     from dataclasses import replace
 
     import pandas as pd
 
     from streetloc.cnn import set_deterministic
     from streetloc.evaluate import table_metrics
+    from streetloc.faults import SENSOR_FILES, fault_recording, same_recording_of, same_trajectory
     from streetloc.images import make_drive_images
     from streetloc.io import InputError, atomic_dir, atomic_write_text, to_json
-    from streetloc.localize import localize_all
+    from streetloc.localize import MODES, localize_all, query_sensor
     from streetloc.simulate import simulate
     from streetloc.train import read_index
 
-    query = replace(params.drives.query, **variant_overrides(name))
+    overrides = variant_overrides(name)
+    query = replace(params.drives.query, **overrides)
     variant = replace(params, drives=replace(params.drives, query=query))
     set_deterministic(params.train.seed, params.train.threads)
-    sensors_path = raw_dir / "map" / "sensors.json"
-    if not sensors_path.is_file():
-        raise InputError(f"{sensors_path}: missing (run the simulate stage first)")
+    clear_raw = raw_dir / "query"
+    for path in [raw_dir / "map" / "sensors.json", clear_raw / "poses.csv"]:
+        if not path.is_file():
+            raise InputError(f"{path}: missing (run the simulate stage first)")
     with atomic_dir(work_dir) as tmp:
-        simulate(variant, tmp / "raw", drives=("query",))
-        make_drive_images(tmp / "raw" / "query", tmp / "images" / "query", variant.images)
-        tables = localize_all(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map",
-                              pd.read_csv(tmp / "images" / "query" / "index.csv"), tmp / "raw" / "query",
-                              tmp / "images" / "query", models_dir, "drives", params.localize,
-                              json.loads(sensors_path.read_text()), index_dir, reuse_indexes=True)
-        atomic_write_text(out_json, to_json({mode: table_metrics(t) for mode, t in tables.items()}))
+        q_raw = tmp / "raw" / "query"
+        if "condition" in overrides:
+            simulate(variant, tmp / "raw", drives=("query",))
+            unchanged = {s for s in SENSOR_FILES if same_recording_of(q_raw, clear_raw, s)}
+            for sensor in sorted(unchanged):  # the clear drive's frames, byte for byte: not kept twice
+                for sub, _ in SENSOR_FILES[sensor]:
+                    shutil.rmtree(q_raw / sub)
+            same_poses = same_trajectory(q_raw, clear_raw)
+        else:
+            changed = fault_recording(clear_raw, q_raw, query, params.lidar.min_range_m)
+            unchanged, same_poses = set(SENSOR_FILES) - set(changed), True
+        if same_poses:
+            unchanged.add("poses")
+        rerun = tuple(m for m in MODES if query_sensor(m) not in unchanged)
+        kinds = tuple(dict.fromkeys(MODES[m].query for m in rerun if MODES[m].query))
+        make_drive_images(q_raw, tmp / "images" / "query", variant.images, kinds)
+        queries = pd.read_csv(tmp / "images" / "query" / "index.csv")
+        sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
+        tables = localize_all(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map", queries,
+                              q_raw, tmp / "images" / "query", models_dir, "drives", params.localize, sensors,
+                              index_dir, reuse_indexes=True, modes=rerun)
+        for mode in MODES:
+            if mode not in tables:
+                path = queries_dir / f"drives_{mode}.csv"
+                if not path.is_file():
+                    raise InputError(f"{path}: missing (run the localize stage first)")
+                tables[mode] = pd.read_csv(path)
+        atomic_write_text(tmp / "modes.json", to_json({
+            "run": list(rerun), "from_clear_drive": [m for m in MODES if m not in rerun],
+            "unchanged_recordings": sorted(unchanged)}))
+        atomic_write_text(out_json, to_json({mode: table_metrics(tables[mode]) for mode in MODES}))
 
 
 def run_robustness_summary(variants: tuple[str, ...], metrics_path, variants_dir, out_json,

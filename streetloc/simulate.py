@@ -7,7 +7,8 @@ serial run whatever the number of workers.
 
 Per drive, under ``<out>/<drive>/``: ``rgb/``, ``depth/``, ``lidar/`` frames,
 ``poses.csv``, ``groundtruth.tum``, ``summary.json`` and ``sensors.json``
-(camera intrinsics, sensor mounts, LiDAR pattern). The drive's clock runs on
+(camera intrinsics, sensor mounts, LiDAR pattern); a drive's sensor faults are
+applied to its recorded frames (:mod:`streetloc.faults`). The drive's clock runs on
 from street to street; the transfer between streets is not recorded.
 """
 
@@ -29,6 +30,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from streetloc.drive import Capture, SimContext, StreetResult, capture_frame, drive_street, street_direction
+from streetloc.faults import fault_recording
 from streetloc.io import atomic_write_text, to_json, tum_lines
 from streetloc.params import Params, params_to_dict
 from streetloc.robot import robot_geometry
@@ -105,6 +107,8 @@ def simulate(params: Params, out_dir: Path, drives: tuple[str, ...] = DRIVES) ->
     for d in drives:
         summaries[d] = _merge_drive(params, d, [results[(d, st.index)] for st in streets],
                                     streets, out_dir / d)
+        # The recorder's faults, on the recorded frames (the controller never sees them).
+        fault_recording(out_dir / d, out_dir / d, getattr(params.drives, d), params.lidar.min_range_m)
     return summaries
 
 

@@ -81,16 +81,6 @@ def test_forced_rerun_is_bit_identical(clone: Path):
     assert (clone / "reports" / "simulate_metrics.json").read_bytes() == metrics
 
 
-def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
-    before = _out_hashes(clone)
-    data = yaml.safe_load((clone / "params.yaml").read_text())
-    data["sim"]["workers"] = 1
-    (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
-    _run(["dvc", "repro", "simulate"], clone)
-    assert _out_hashes(clone) == before
-    _run(["dvc", "status"], clone)
-
-
 def test_metrics_diff_is_readable(clone: Path):
     proc = _run(["dvc", "metrics", "show", "--json"], clone)
     assert "min_street_coverage" in proc.stdout
@@ -146,7 +136,7 @@ def _nan_cloud(path: Path) -> None:
 
 CORRUPTIONS = {  # what is broken → (file to break, how, what the message names)
     "truncated RGB PNG": ("data/raw/map/rgb/000004.png", _truncate, "data/raw/map/rgb/000004.png"),
-    "truncated depth PNG": ("data/raw/query/depth/000002.png", _truncate, "data/raw/query/depth/000002.png"),
+    "truncated depth PNG": ("data/raw/map/depth/000002.png", _truncate, "data/raw/map/depth/000002.png"),
     "NaN in a point cloud": ("data/raw/map/lidar/000001.pcd", _nan_cloud, "data/raw/map/lidar/000001.pcd"),
     "missing frame": ("data/raw/query/lidar/000005.pcd", Path.unlink, "data/raw/query/lidar/000005.pcd"),
     "poses.csv without yaw": ("data/raw/map/poses.csv", lambda p: _drop_column(p, "yaw"), "poses.csv: "
@@ -235,6 +225,58 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     # A black camera cannot localize; the LiDAR modes do not care.
     assert rob["blackout"]["lidar"] == rob["clear"]["lidar"]
     assert "## Robustness" in (clone / "reports" / "report.md").read_text()
+    # A sensor fault faults the clear recording: only the faulted sensor is run again and stored.
+    runs = {v: json.loads((clone / "data" / "robustness" / v / "modes.json").read_text())
+            for v in params["robustness"]["variants"]}
+    assert runs["dropout_25"]["run"] == ["lidar", "pixels", "scancontext", "lidar_icp"]
+    assert runs["blackout"]["run"] == ["paper", "rgbd", "depth25d"]
+    assert rob["dropout_25"]["rgbd"] == rob["clear"]["rgbd"]
+    assert sorted(p.name for p in (clone / "data" / "robustness" / "dropout_25" / "raw" / "query").iterdir()
+                  if p.is_dir()) == ["lidar"]
+    # Fog changes both sensors and the trajectory (the controller sees the fog's LiDAR).
+    assert runs["fog"]["run"] == list(rob["clear"]) and runs["fog"]["unchanged_recordings"] == []
+
+
+def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Path):
+    """Driving with sensor faults gives the clear drive's trajectory, and frames byte-identical
+    to the clear recording faulted afterwards (what the robustness variants do)."""
+    from dataclasses import replace
+
+    from streetloc.faults import fault_recording
+    from streetloc.params import load_params
+    from streetloc.simulate import simulate
+
+    params = load_params(clone / "params.yaml")
+    query = replace(params.drives.query, lidar_dropout=0.3, lidar_range_sigma_m=0.05, camera_exposure=0.5)
+    faulty = replace(params, drives=replace(params.drives, query=query), sim=replace(params.sim, workers=1))
+    simulate(faulty, tmp_path / "driven", drives=("query",))
+    fault_recording(clone / "data" / "raw" / "query", tmp_path / "faulted" / "query", query,
+                    params.lidar.min_range_m)
+    clear = clone / "data" / "raw" / "query"
+    driven, faulted = tmp_path / "driven" / "query", tmp_path / "faulted" / "query"
+    assert (driven / "poses.csv").read_bytes() == (clear / "poses.csv").read_bytes()
+    names = sorted(f.relative_to(driven) for sub in ("lidar", "rgb", "depth")
+                   for f in (driven / sub).iterdir())
+    assert len(names) > 20
+    assert all((driven / n).read_bytes() == (faulted / n).read_bytes() for n in names)
+
+
+def test_same_recording_names_the_sensors_that_changed(clone: Path, tmp_path: Path):
+    from streetloc.faults import same_recording_of
+
+    clear = clone / "data" / "raw" / "query"
+    copy = tmp_path / "query"
+    shutil.copytree(clear, copy)
+    poses = pd.read_csv(copy / "poses.csv")
+    poses["condition"] = "night"  # the condition's name is not the trajectory
+    poses.to_csv(copy / "poses.csv", index=False, float_format="%.6f")
+    assert same_recording_of(copy, clear, "lidar") and same_recording_of(copy, clear, "camera")
+    rgb = sorted((copy / "rgb").iterdir())[3]
+    rgb.write_bytes(rgb.read_bytes()[:-1] + b"\0")
+    assert same_recording_of(copy, clear, "lidar") and not same_recording_of(copy, clear, "camera")
+    poses.loc[5, "x"] += 0.01
+    poses.to_csv(copy / "poses.csv", index=False, float_format="%.6f")
+    assert not same_recording_of(copy, clear, "lidar")
 
 
 def _stage_pids(parent: int) -> list[int]:
@@ -280,4 +322,15 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     assert _out_hashes(clone) == before
     leftovers = [p.name for p in (clone / "data").iterdir() if ".tmp-" in p.name or ".old-" in p.name]
     assert leftovers == []
+    _run(["dvc", "status"], clone)
+
+
+# Last: it re-records with other params, which later tests would then have to re-run.
+def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
+    before = _out_hashes(clone)
+    data = yaml.safe_load((clone / "params.yaml").read_text())
+    data["sim"]["workers"] = 1
+    (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    _run(["dvc", "repro", "simulate"], clone)
+    assert _out_hashes(clone) == before
     _run(["dvc", "status"], clone)

@@ -3,7 +3,7 @@ import pytest
 import yaml
 
 from streetloc.conditions import CONDITIONS, apply_lidar_condition
-from streetloc.drive import apply_faults
+from streetloc.faults import fault_camera, fault_lidar, faulted_sensors
 from streetloc.params import DriveParams, ParamsError, params_from_dict
 from streetloc.robustness import variant_overrides
 from tests.conftest import ROOT
@@ -25,49 +25,51 @@ def test_unknown_variant_is_a_params_error():
         params_from_dict(data)
 
 
-def _sensors():
+def _frame():
     rng = np.random.default_rng(0)
-    ranges = rng.uniform(1.0, 29.0, (16, 360))
+    dirs = rng.normal(size=(20000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    ranges = rng.uniform(1.0, 29.0, len(dirs))
     rgb = rng.integers(20, 200, (64, 64, 3), dtype=np.uint8)
     depth = rng.uniform(1.0, 20.0, (64, 64))
-    return ranges, np.ones_like(ranges, bool), rgb, depth
+    return dirs * ranges[:, None], ranges, rgb, depth
 
 
 @pytest.mark.parametrize("dropout", [0.1, 0.25, 0.5])
 def test_dropout_removes_the_stated_fraction(dropout):
-    ranges, valid, rgb, depth = _sensors()
-    _, kept, _, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(lidar_dropout=dropout),
-                                 np.random.default_rng(1))
-    assert 1 - kept.mean() == pytest.approx(dropout, abs=0.02)
+    points, _, _, _ = _frame()
+    kept = fault_lidar(points, DriveParams(lidar_dropout=dropout), 0.1, np.random.default_rng(1))
+    assert 1 - len(kept) / len(points) == pytest.approx(dropout, abs=0.02)
+    assert np.isin(kept[:, 0], points[:, 0]).all()  # returns are lost, not moved
 
 
 @pytest.mark.parametrize("sigma", [0.02, 0.05, 0.10])
-def test_range_noise_has_the_stated_sigma(sigma):
-    ranges, valid, rgb, depth = _sensors()
-    noisy, _, _, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(lidar_range_sigma_m=sigma),
-                                  np.random.default_rng(2))
-    assert (noisy - ranges).std() == pytest.approx(sigma, rel=0.05)
+def test_range_noise_has_the_stated_sigma_along_each_ray(sigma):
+    points, ranges, _, _ = _frame()
+    noisy = fault_lidar(points, DriveParams(lidar_range_sigma_m=sigma), 0.1, np.random.default_rng(2))
+    r = np.linalg.norm(noisy, axis=1)
+    assert (r - ranges).std() == pytest.approx(sigma, rel=0.05)
+    np.testing.assert_allclose(noisy / r[:, None], points / ranges[:, None], atol=1e-12)
 
 
 def test_exposure_scales_and_blackout_blanks_the_camera():
-    ranges, valid, rgb, depth = _sensors()
-    _, _, dark, d = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_exposure=0.25),
-                                 np.random.default_rng(3))
+    _, _, rgb, depth = _frame()
+    dark, d = fault_camera(rgb, depth, DriveParams(camera_exposure=0.25))
     assert dark.mean() == pytest.approx(rgb.mean() * 0.25, rel=0.02) and np.array_equal(d, depth)
-    _, _, bright, _ = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_exposure=2.0),
-                                   np.random.default_rng(3))
+    bright, _ = fault_camera(rgb, depth, DriveParams(camera_exposure=2.0))
     assert bright.mean() > 1.5 * rgb.mean() and bright.max() == 255
-    _, _, black, d = apply_faults(ranges, valid, rgb, depth, DriveParams(camera_blackout=True),
-                                  np.random.default_rng(3))
+    black, d = fault_camera(rgb, depth, DriveParams(camera_blackout=True))
     assert not black.any() and not d.any()
 
 
 def test_no_fault_draws_nothing_and_changes_nothing():
-    ranges, valid, rgb, depth = _sensors()
+    points, _, rgb, depth = _frame()
     rng = np.random.default_rng(4)
-    out = apply_faults(ranges, valid, rgb, depth, DriveParams(), rng)
-    assert all(np.array_equal(a, b) for a, b in zip(out, (ranges, valid, rgb, depth)))
+    assert np.array_equal(fault_lidar(points, DriveParams(), 0.1, rng), points)
+    assert all(np.array_equal(a, b) for a, b in zip(fault_camera(rgb, depth, DriveParams()), (rgb, depth)))
     assert rng.random() == np.random.default_rng(4).random()
+    assert faulted_sensors(DriveParams()) == ()
+    assert faulted_sensors(DriveParams(lidar_dropout=0.1, camera_blackout=True)) == ("lidar", "camera")
 
 
 def test_fog_shortens_the_lidar_maximum_return():

@@ -1,0 +1,30 @@
+"""What every stage script does on start and on a bad input (stages/*.py)."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+from streetloc.io import InputError
+from streetloc.logs import setup_logging
+from streetloc.params import Params, load_params_or_exit
+
+
+def start_stage(params_path: str | Path = "params.yaml") -> Params:
+    """The validated params (a bad file: one line and exit code 2, before anything is written),
+    with the stage's logging set up."""
+    params = load_params_or_exit(params_path)
+    setup_logging()
+    return params
+
+
+@contextlib.contextmanager
+def exit_on_input_error() -> Iterator[None]:
+    """A missing or corrupt input: one line naming the file and exit code 1, no traceback."""
+    try:
+        yield
+    except InputError as exc:
+        print(f"input error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
