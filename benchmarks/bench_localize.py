@@ -27,7 +27,7 @@ from streetloc.io import read_pcd  # noqa: E402
 from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
 from streetloc.localize import MODES, PIXELS_SIZE, database_blocks  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
-from streetloc.refine import icp_relative_pose, yaw_matrix  # noqa: E402
+from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix  # noqa: E402
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
 from streetloc.train import load_images, model_path, read_index  # noqa: E402
 
@@ -44,7 +44,7 @@ def main() -> None:
     step = max(1, len(queries) // args.queries)
     q_rows = queries.iloc[::step][: args.queries]
     classes = np.unique(db["street"])
-    map_scans: dict = {}
+    map_targets: dict = {}
     icp_only: list = []
     print(f"one query: features + K-NN (k={p.localize.k}), 1 thread, {len(q_rows)} queries, "
           f"database {len(db)} frames (times the turned and thinned views where the mode has them)")
@@ -79,11 +79,15 @@ def main() -> None:
                 _, idx = query_index(index, f)
                 top = int(idx[0, 0]) % len(db)
                 turned = (int(idx[0, 0]) // len(db)) % 2 == 1  # blocks: view, turned view, ...
-                m_pts = map_scans.setdefault(top, read_pcd(
-                    Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
+                # The map's ICP targets are made once by the localize stage: not timed.
+                t_target = time.perf_counter()
+                if top not in map_targets:
+                    map_targets[top] = icp_target(read_pcd(
+                        Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
+                t_target = time.perf_counter() - t_target
                 t1 = time.perf_counter()
-                icp_relative_pose(pts, m_pts, yaw_matrix(np.pi if turned else 0.0))
-                times.append(time.perf_counter() - t0)
+                icp_relative_pose(pts, map_targets[top], yaw_matrix(np.pi if turned else 0.0))
+                times.append(time.perf_counter() - t0 - t_target)
                 icp_only.append(time.perf_counter() - t1)
         else:
             db_imgs = load_images(images_dir / "map", db, mode.database)

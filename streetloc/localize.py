@@ -56,7 +56,7 @@ from streetloc.knn import (
 )
 from streetloc.params import LocalizeParams, TrainParams
 from streetloc.protocols import PROTOCOLS, protocol_frames
-from streetloc.refine import IcpSpec, icp_relative_pose, refine_pose, yaw_matrix
+from streetloc.refine import IcpSpec, icp_relative_pose, icp_target, refine_pose, yaw_matrix
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.train import load_images, model_path, read_index
 
@@ -243,16 +243,42 @@ def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, 
                         [str(f) for f in frames], [f"{h[1]:.4f}" for h in hits])
 
 
+def map_icp_targets(db: pd.DataFrame, db_raw: Path, frames: np.ndarray, spec: IcpSpec,
+                    targets_file: Path | None = None, reuse: bool = False) -> dict[int, tuple]:
+    """The ICP targets (:func:`streetloc.refine.icp_target`) of the database ``frames``.
+
+    With ``targets_file`` the targets of every database frame are made and saved there (or,
+    with ``reuse``, read from there: every query drive refines against the same map)."""
+    if reuse and targets_file is not None:
+        z = read_npz(targets_file, "ICP targets")
+        if not {"frames", "offsets", "points", "normals"} <= set(z) or len(z["frames"]) != len(db):
+            raise InputError(f"{targets_file}: missing or corrupt ICP targets (not one per map frame)")
+        o = z["offsets"]
+        return {int(f): (z["points"][o[i]:o[i + 1]], z["normals"][o[i]:o[i + 1]])
+                for i, f in enumerate(z["frames"])}
+    wanted = db["frame"].to_numpy() if targets_file is not None else np.unique(frames)
+    targets = {int(f): icp_target(read_pcd(db_raw / "lidar" / f"{int(f):06d}.pcd"), spec) for f in wanted}
+    if targets_file is not None:
+        sizes = [len(targets[int(f)][0]) for f in wanted]
+        atomic_write_npz(targets_file, frames=np.asarray(wanted, np.int64),
+                         offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                         points=np.concatenate([targets[int(f)][0] for f in wanted]),
+                         normals=np.concatenate([targets[int(f)][1] for f in wanted]))
+    return targets
+
+
 def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
-                    q_raw: Path, spec: IcpSpec) -> pd.DataFrame:
-    """The ``lidar`` mode's estimates refined by point-to-plane ICP against the top-1 map scan."""
+                    q_raw: Path, spec: IcpSpec, targets_file: Path | None = None,
+                    reuse: bool = False) -> pd.DataFrame:
+    """The ``lidar`` mode's estimates refined by point-to-plane ICP against the top-1 map scan
+    (its targets saved to or read from ``targets_file``: :func:`map_icp_targets`)."""
     db_by_frame = db.set_index("frame")
     out = table.copy()
+    targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
     xs, ys, yaws, fitness = [], [], [], []
     for qf, mf, turned in zip(table["query_frame"], table["top1_frame"], table["top1_turned"]):
         q_pts = read_pcd(q_raw / "lidar" / f"{int(qf):06d}.pcd")
-        m_pts = read_pcd(db_raw / "lidar" / f"{int(mf):06d}.pcd")
-        rel, fit = icp_relative_pose(q_pts, m_pts, yaw_matrix(math.pi if turned else 0.0), spec)
+        rel, fit = icp_relative_pose(q_pts, targets[int(mf)], yaw_matrix(math.pi if turned else 0.0), spec)
         row = db_by_frame.loc[int(mf)]
         xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
         xs.append(xy[0])
@@ -287,9 +313,9 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
                  modes: tuple[str, ...] = tuple(MODES)) -> dict[str, pd.DataFrame]:
     """The per-query table of each of ``modes`` for one database and one set of queries.
 
-    With ``index_dir`` each mode's database index is saved there as
-    ``<protocol>_<mode>.npz`` (or, with ``reuse_indexes``, read from there: the
-    robustness variants search the same map as the ``localize`` stage did).
+    With ``index_dir`` each mode's database index (for ``lidar_icp``: the map scans as ICP
+    targets) is saved there as ``<protocol>_<mode>.npz`` (or, with ``reuse_indexes``, read
+    from there: the robustness variants search the same map as the ``localize`` stage did).
     ``lidar_icp`` refines the ``lidar`` mode's answers, so it needs that mode too.
     """
     if "lidar_icp" in modes and "lidar" not in modes:
@@ -305,7 +331,8 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
                                                 ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]),
                                                 index_file, reuse_indexes)
         elif mode.kind == "icp":
-            tables[name] = refine_with_icp(tables["lidar"], db, db_raw, queries, q_raw, IcpSpec())
+            tables[name] = refine_with_icp(tables["lidar"], db, db_raw, queries, q_raw, IcpSpec(),
+                                           index_file, reuse_indexes)
         else:
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():

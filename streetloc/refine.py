@@ -20,22 +20,31 @@ def yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
 
 
-def icp_relative_pose(query_points: np.ndarray, map_points: np.ndarray, init: np.ndarray,
-                      spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, float]:
-    """The 4×4 pose of the query sensor in the map sensor's frame (query → map points), from
-    ``init``; and the fitness (fraction of query points with a correspondence)."""
+def icp_target(map_points: np.ndarray, spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, np.ndarray]:
+    """A map scan as ICP's target: its voxel-downsampled points and their normals, as float32
+    (how they are stored: the map's targets are made once and read by every query drive)."""
     import open3d as o3d
 
-    def cloud(points: np.ndarray):
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
-        return pcd.voxel_down_sample(spec.voxel_m)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(map_points, dtype=np.float64)))
+    pcd = pcd.voxel_down_sample(spec.voxel_m)
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
+    pcd.orient_normals_towards_camera_location(np.zeros(3))  # deterministic normal signs
+    return np.asarray(pcd.points, np.float32), np.asarray(pcd.normals, np.float32)
 
-    source, target = cloud(query_points), cloud(map_points)
-    # Point-to-plane reads the target's normals only (estimating the source's cost half the time).
-    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
-    target.orient_normals_towards_camera_location(np.zeros(3))  # deterministic normal signs
+
+def icp_relative_pose(query_points: np.ndarray, target: tuple[np.ndarray, np.ndarray], init: np.ndarray,
+                      spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, float]:
+    """The 4×4 pose of the query sensor in the map sensor's frame (query → map points), from
+    ``init``, against the map scan's :func:`icp_target`; and the fitness (fraction of query
+    points with a correspondence). Point-to-plane reads the target's normals only."""
+    import open3d as o3d
+
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(query_points, dtype=np.float64)))
+    source = source.voxel_down_sample(spec.voxel_m)
+    target_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target[0].astype(np.float64)))
+    target_pcd.normals = o3d.utility.Vector3dVector(target[1].astype(np.float64))
     result = o3d.pipelines.registration.registration_icp(
-        source, target, spec.max_correspondence_m, init,
+        source, target_pcd, spec.max_correspondence_m, init,
         o3d.pipelines.registration.TransformationEstimationPointToPlane(),
         o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=spec.iterations))
     return np.asarray(result.transformation), float(result.fitness)

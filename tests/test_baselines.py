@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from streetloc.refine import icp_relative_pose, refine_pose, yaw_matrix
+from streetloc.refine import icp_relative_pose, icp_target, refine_pose, yaw_matrix
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, column_shift_distance, scan_context
 from tests.test_pca25d import synthetic_scan
 
@@ -44,7 +44,7 @@ def test_icp_recovers_a_known_offset(turned):
     dx, dy, dyaw = 0.8, 0.6, math.radians(4.0) + (math.pi if turned else 0.0)
     # Query sensor pose in the map sensor's frame: T = (R(dyaw), (dx, dy)); the query sees R^T (p − t).
     query_pts = _rot_z(map_pts - np.array([dx, dy, 0.0]), -dyaw)
-    rel, fitness = icp_relative_pose(query_pts, map_pts, yaw_matrix(math.pi if turned else 0.0))
+    rel, fitness = icp_relative_pose(query_pts, icp_target(map_pts), yaw_matrix(math.pi if turned else 0.0))
     assert fitness > 0.9
     np.testing.assert_allclose(rel[:2, 3], [dx, dy], atol=0.05)
     err = (math.atan2(rel[1, 0], rel[0, 0]) - dyaw + math.pi) % (2 * math.pi) - math.pi
