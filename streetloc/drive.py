@@ -34,27 +34,38 @@ from streetloc.controller import (
 from streetloc.io import write_depth_png, write_pcd, write_rgb_png
 from streetloc.params import DriveParams, Params
 from streetloc.robot import Robot
-from streetloc.sensors import Camera, Lidar, beam_directions
-from streetloc.world import Street, build_city, generate_city, parts_near
+from streetloc.sensors import Camera, Lidar, beam_directions, vertical_fov_deg
+from streetloc.world import Street, StreetCorridor, build_city, camera_reach_m, generate_city, parts_near
 
 
 @dataclass
 class SimContext:
-    """A pybullet client holding the city and the robot, with its sensors."""
+    """A pybullet client holding the city (or a street's corridor, streamed) and the robot,
+    with its sensors."""
 
     client: int
     params: Params
     streets: list[Street]
-    bodies: dict[str, list[int]]
+    bodies: dict[str, list[int]]  # built at creation: the ground, and the whole city if no street
     robot: Robot
     lidar: Lidar
     camera: Camera
     static_ids: frozenset[int]
+    corridor: StreetCorridor | None = None  # the street's corridor, loaded as the robot moves
 
     @classmethod
     def create(cls, params: Params, workdir: Path, street_index: int | None = None) -> SimContext:
-        """The city (with ``street_index``: only the part the sensors can see from that
-        street, which is what keeps a drive's memory and time independent of the city's size)."""
+        """A fresh client with the ground and the robot and, without ``street_index``, the
+        whole city.
+
+        With ``street_index`` the city's parts within ``max(lidar range, camera far)`` of
+        that street's centreline (its corridor) are not built here but streamed:
+        ``corridor.advance(s)`` keeps loaded exactly the CELL_M segments of it that a
+        sensor can reach from any pose whose arc length lies in the same CELL_M cell as
+        ``s`` (reach: the LiDAR's range or the camera frustum's farthest corner, plus the
+        part's own extent), so the bodies in the client, and a frame's cost, stay bounded
+        however long the street and however big the city. Nothing of the corridor is
+        loaded until the first ``advance``."""
         import pybullet as pb
 
         client = pb.connect(pb.DIRECT)
@@ -63,14 +74,24 @@ class SimContext:
                                      numSolverIterations=params.sim.solver_iterations,
                                      physicsClientId=client)
         layout = generate_city(params.world)
-        parts = None
+        corridor_parts = None
         if street_index is not None:
             margin = max(params.lidar.max_range_m, params.camera.far_m)
-            parts = parts_near(layout, layout.streets[street_index - 1], margin)
-        bodies = build_city(client, layout, workdir / "textures", parts)
+            corridor_parts = parts_near(layout, layout.streets[street_index - 1], margin)
+        bodies = build_city(client, layout, workdir / "textures", None if street_index is None else [])
         robot = Robot(client, params.robot, params.lidar, params.camera, workdir)
+        corridor = None
+        if corridor_parts is not None:
+            cam = params.camera
+            reach = max(params.lidar.max_range_m,
+                        camera_reach_m(cam.far_m, cam.hfov_deg, vertical_fov_deg(cam)))
+            g = robot.geometry
+            # A sensor is displaced along the street from the base by at most its offset.
+            slack = max(float(np.linalg.norm(g.lidar_offset)), float(np.linalg.norm(g.camera_offset)))
+            corridor = StreetCorridor(client, layout, layout.streets[street_index - 1], corridor_parts,
+                                      workdir / "textures", reach, slack)
         return cls(client, params, layout.streets, bodies, robot, Lidar(params.lidar),
-                   Camera(params.camera), frozenset(bodies["ground"]))
+                   Camera(params.camera), frozenset(bodies["ground"]), corridor)
 
     def close(self) -> None:
         import pybullet as pb
@@ -89,6 +110,7 @@ class StreetResult:
     collisions: int = 0
     avoidance_activations: int = 0
     wall_s: float = 0.0  # logs and benchmarks only, never written to outputs
+    peak_bodies: int = 0  # the most corridor bodies loaded at once (logs and benchmarks only)
 
 
 def street_direction(drive: DriveParams, street_index: int) -> int:
@@ -113,26 +135,9 @@ class Capture:
     points: np.ndarray  # (m, 3) LiDAR returns in the sensor frame
 
 
-def apply_faults(ranges: np.ndarray, valid: np.ndarray, rgb: np.ndarray, depth: np.ndarray,
-                 drive: DriveParams, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """Sensor faults on top of the condition: LiDAR dropout and range noise, camera exposure
-    and blackout. Draws random numbers only for active faults, so a fault-free drive is
-    unchanged by their existence."""
-    if drive.lidar_dropout > 0:
-        valid = valid & (rng.random(valid.shape) >= drive.lidar_dropout)
-    if drive.lidar_range_sigma_m > 0:
-        ranges = ranges + rng.normal(0.0, drive.lidar_range_sigma_m, ranges.shape)
-    if drive.camera_exposure != 1.0:
-        rgb = np.clip(np.rint(rgb.astype(np.float32) * drive.camera_exposure), 0, 255).astype(np.uint8)
-    if drive.camera_blackout:
-        rgb, depth = np.zeros_like(rgb), np.zeros_like(depth)
-    return ranges, valid, rgb, depth
-
-
-def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator,
-                  drive: DriveParams | None = None) -> Capture:
-    """Scan and render at the robot's pose, as the sensors record them under ``cond``
-    (and the drive's sensor faults, if any)."""
+def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator) -> Capture:
+    """Scan and render at the robot's pose, as the sensors record them under ``cond`` (sensor
+    faults are applied to the recorded frames afterwards: streetloc/faults.py)."""
     lidar_origin, rot = ctx.robot.sensor_pose(ctx.robot.geometry.lidar_offset)
     cam_eye, _ = ctx.robot.sensor_pose(ctx.robot.geometry.camera_offset)
     scan = ctx.lidar.scan(ctx.client, lidar_origin, rot)
@@ -140,17 +145,14 @@ def capture_frame(ctx: SimContext, cond: Condition, rng: np.random.Generator,
     ranges, valid = apply_lidar_condition(scan.ranges, scan.valid, ctx.params.lidar.min_range_m, cond, rng)
     rgb, depth = apply_camera_condition(frame.rgb_linear, frame.depth_m, frame.hit, frame.sin_elevation,
                                         cond, rng)
-    if drive is not None:
-        ranges, valid, rgb, depth = apply_faults(ranges, valid, rgb, depth, drive, rng)
     c = ctx.params.camera
     depth[(depth < c.depth_min_m) | (depth > c.depth_max_m)] = 0.0
     return Capture(rgb, depth, (scan.directions * np.maximum(ranges, 0.0)[..., None])[valid])
 
 
-def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int,
-                 drive: DriveParams | None = None) -> None:
+def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out: Path, index: int) -> None:
     """Capture one frame and write it."""
-    cap = capture_frame(ctx, cond, rng, drive)
+    cap = capture_frame(ctx, cond, rng)
     name = f"{index:05d}"
     write_rgb_png(out / "rgb" / f"{name}.png", cap.rgb)
     write_depth_png(out / "depth" / f"{name}.png", cap.depth_m)
@@ -169,6 +171,7 @@ def drive_street(params: Params, drive_name: str, street_index: int, out: Path) 
         ctx = SimContext.create(params, Path(work), street_index)
         try:
             result = _run(ctx, drive, drive_name, street_index, out, pb)
+            result.peak_bodies = ctx.corridor.peak_bodies if ctx.corridor is not None else 0
         finally:
             ctx.close()
     result.wall_s = time.perf_counter() - t_start
@@ -188,6 +191,8 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
     travel_heading = street.heading + (0.0 if sign > 0 else math.pi)
     (x0, y0), = street.to_world([s_start], [drive.lateral_offset_m])
     ctx.robot.place(float(x0), float(y0), travel_heading)
+    if ctx.corridor is not None:
+        ctx.corridor.advance(s_start)
 
     elevations = ctx.lidar.elevations
     control_az = np.arange(c.control_azimuth_steps) * 2 * math.pi / c.control_azimuth_steps
@@ -227,6 +232,9 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         t = (step + 1) * p.sim.timestep_s
         pos, quat = ctx.robot.pose()
         s_now, e_now = street.to_street(pos[:2])
+        if ctx.corridor is not None:
+            # Before a frame or the next control scan looks from this pose.
+            ctx.corridor.advance(float(s_now))
         res.metres += float(np.linalg.norm(pos[:2] - prev_xy))
         prev_xy = pos[:2].copy()
         s_lo, s_hi = min(s_lo, s_now), max(s_hi, s_now)
@@ -237,7 +245,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         while next_target < len(targets) and sign * (s_now - targets[next_target]) >= 0.0 > sign * (
                 s_prev - targets[next_target]):
             index = len(res.frames)
-            record_frame(ctx, rng, cond, out, index, drive)
+            record_frame(ctx, rng, cond, out, index)
             roll, pitch, yaw = pb.getEulerFromQuaternion(quat)
             res.frames.append({
                 "local": index, "time_s": t, "x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2]),

@@ -16,6 +16,7 @@ that a place is recognisable from its surroundings.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +30,10 @@ from streetloc.params import WorldParams
 WINDOW_STYLES = ((0.3, 0.8, 0.25, 0.75), (0.35, 0.7, 0.05, 0.95), (0.15, 0.85, 0.38, 0.62))
 
 MAX_COMPOUND_SHAPES = 16  # pybullet's limit on shapes per create*ShapeArray call
+
+# Side of the cells that group parts into compound bodies, and the length of the
+# street segments a drive loads and unloads as a whole.
+CELL_M = 20.0
 
 STREET_NAMES = ("Cedar Avenue", "Harbour Street", "Mill Road", "Station Street",
                 "Park Lane", "Queen Street", "Bridge Road", "Garden Row")
@@ -97,13 +102,57 @@ class Part:
     texture: int = -1  # index into CityLayout.textures, -1 = none
 
 
+@dataclass(frozen=True)
+class FacadeRecipe:
+    """What regenerates one facade image bit for bit: the generator's state before its draws."""
+
+    pcg64_state: tuple[int, int, int, int]  # state, increment, has_uint32, uinteger
+    color: tuple[float, float, float]
+    floors: int
+    bays: int
+    style: int
+    px: int
+
+
+class FacadeTextures:
+    """The city's facade images, a sequence generated on access: a 1 km city holds
+    thousands of buildings, and their images (px² × 3 bytes each) were most of its
+    memory, while a drive draws only the few near its street."""
+
+    def __init__(self) -> None:
+        self._recipes: list[FacadeRecipe] = []
+
+    def add(self, rng: np.random.Generator, color: tuple[float, float, float], floors: int,
+            bays: int, style: int, px: int) -> int:
+        """Record the next facade and advance ``rng`` past its draws; returns its index."""
+        st = rng.bit_generator.state
+        self._recipes.append(FacadeRecipe((st["state"]["state"], st["state"]["inc"], st["has_uint32"],
+                                           st["uinteger"]), color, floors, bays, style, px))
+        _skip_facade_draws(rng, floors, bays, px)
+        return len(self._recipes) - 1
+
+    def __len__(self) -> int:
+        return len(self._recipes)
+
+    def __getitem__(self, index: int) -> np.ndarray:
+        r = self._recipes[index]
+        bit_gen = np.random.PCG64()
+        state, inc, has_uint32, uinteger = r.pcg64_state
+        bit_gen.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+                         "has_uint32": has_uint32, "uinteger": uinteger}
+        return facade_texture(np.random.Generator(bit_gen), r.color, r.floors, r.bays, r.style, r.px)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return (self[i] for i in range(len(self)))
+
+
 @dataclass
 class CityLayout:
     size: float
     streets: list[Street]
     characters: list[Character]
     parts: list[Part] = field(default_factory=list)
-    textures: list[np.ndarray] = field(default_factory=list)
+    textures: FacadeTextures = field(default_factory=FacadeTextures)
 
 
 def street_name(index: int) -> str:
@@ -161,6 +210,14 @@ def facade_texture(rng: np.random.Generator, color: tuple[float, float, float],
     if style != 1:
         img[int(px - fh):, :] = np.array(color) * 0.55  # ground-floor band
     return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+def _skip_facade_draws(rng: np.random.Generator, floors: int, bays: int, px: int) -> None:
+    """Consume exactly the draws ``facade_texture`` makes, in its order, without the image:
+    the layout after a facade must not depend on whether its image is ever made."""
+    rng.standard_normal(px * px)  # weathering (normal() draws as standard_normal does)
+    rng.random(3)  # glass tint (uniform() draws one double each)
+    rng.random(max(floors, 0) * max(bays, 0))  # lit windows
 
 
 def _along(rng: np.random.Generator, start: float, end: float, per_100m: float,
@@ -249,12 +306,11 @@ def _block_edge(city: CityLayout, rng: np.random.Generator, p: WorldParams, chr_
         height = rng.uniform(*chr_.height_band)
         color = chr_.palette[int(rng.integers(len(chr_.palette)))]
         floors, bays = max(1, round(height / 3.2)), max(1, round(width / 3.0))
-        city.textures.append(facade_texture(rng, color, floors, bays, chr_.window_style, p.texture_px))
+        texture = city.textures.add(rng, color, floors, bays, chr_.window_style, p.texture_px)
         cx, cy = place(a + width / 2, sw + depth / 2)
         half = (width / 2, depth / 2) if axis == "x" else (depth / 2, width / 2)
         city.parts.append(Part("building", "box", (cx, cy, ch + height / 2),
-                               (half[0], half[1], height / 2), (1, 1, 1, 1),
-                               texture=len(city.textures) - 1))
+                               (half[0], half[1], height / 2), (1, 1, 1, 1), texture=texture))
         a += width + rng.uniform(0.5, 2.5)
     # Trees along the curb.
     for s in _along(rng, a0 + 2.0, a1 - 2.0, p.trees_per_100m * chr_.tree_density, 6.0):
@@ -350,6 +406,17 @@ def write_textures(layout: CityLayout, folder: Path, indices: list[int] | None =
     return paths
 
 
+def _along_reach(parts: list[Part], street: Street) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each part's arc length along ``street``, offset across it, and horizontal reach (a box's
+    half-diagonal, a round part's radius): no point of a part lies farther than its reach
+    from its centre in plan view."""
+    pos = np.array([p.position[:2] for p in parts], dtype=float).reshape(-1, 2)
+    reach = np.array([math.hypot(*p.size[:2]) if p.shape == "box" else p.size[0] for p in parts],
+                     dtype=float)
+    along, across = (pos[:, 0], pos[:, 1]) if street.axis == "x" else (pos[:, 1], pos[:, 0])
+    return along, across, reach
+
+
 def parts_near(layout: CityLayout, street: Street, margin_m: float) -> list[Part]:
     """The parts that reach within ``margin_m`` of the street's centreline (a corridor
     as wide as the sensors see): a drive needs no more of the city, so the bodies
@@ -367,25 +434,33 @@ def parts_near(layout: CityLayout, street: Street, margin_m: float) -> list[Part
     return [p for p, keep in zip(layout.parts, near) if keep]
 
 
-def build_city(client: int, layout: CityLayout, texture_dir: Path,
-               parts: list[Part] | None = None) -> dict[str, list[int]]:
-    """Create the layout's bodies (or only ``parts`` of it) in a pybullet client; returns body
-    ids per category."""
+def build_ground(client: int, layout: CityLayout) -> int:
+    """The ground: a collision plane drawn as an asphalt sheet (a body with no visual
+    shape would be drawn with pybullet's default checker texture)."""
     import pybullet as pb
 
-    parts = layout.parts if parts is None else parts
-    used = sorted({p.texture for p in parts if p.texture >= 0})
-    paths = write_textures(layout, texture_dir, used)
-    tex_ids = dict(zip(used, (pb.loadTexture(str(path), physicsClientId=client) for path in paths)))
-    bodies: dict[str, list[int]] = {}
-    # The ground: a collision plane drawn as an asphalt sheet (a body with no
-    # visual shape would be drawn with pybullet's default checker texture).
     plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
     half = layout.size * 1.5
     sheet = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[half, half, 0.005],
                                  visualFramePosition=[layout.size / 2, layout.size / 2, -0.005],
                                  rgbaColor=[0.23, 0.23, 0.25, 1], physicsClientId=client)
-    bodies["ground"] = [pb.createMultiBody(0, plane, sheet, [0, 0, 0], physicsClientId=client)]
+    return pb.createMultiBody(0, plane, sheet, [0, 0, 0], physicsClientId=client)
+
+
+def build_parts(client: int, layout: CityLayout, parts: list[Part], texture_dir: Path,
+                texture_ids: dict[int, int]) -> dict[str, list[int]]:
+    """Create the bodies of ``parts`` in a pybullet client; returns body ids per category.
+
+    Facade textures not yet in ``texture_ids`` (layout texture index → pybullet texture id)
+    are generated, loaded and added to it; pybullet cannot unload a texture, so a body
+    built again reuses the loaded one."""
+    import pybullet as pb
+
+    for i in sorted({p.texture for p in parts if p.texture >= 0} - texture_ids.keys()):
+        path, = write_textures(layout, texture_dir, [i])
+        texture_ids[i] = pb.loadTexture(str(path), physicsClientId=client)
+        path.unlink()  # pybullet holds the image; the file only carried it there
+    bodies: dict[str, list[int]] = {}
     # Untextured parts are merged into compound static bodies of up to
     # MAX_COMPOUND_SHAPES parts (pybullet's limit), each with the compound
     # collision shape of its solid parts and the compound visual of all its
@@ -406,7 +481,7 @@ def build_city(client: int, layout: CityLayout, texture_dir: Path,
                 f"{kind}FrameOrientations": [pb.getQuaternionFromEuler([0, 0, p.yaw]) for p in group]}
 
     def cell(part: Part) -> tuple[float, float]:
-        return part.position[0] // 20.0, part.position[1] // 20.0
+        return part.position[0] // CELL_M, part.position[1] // CELL_M
 
     plain = sorted((p for p in parts if p.texture < 0), key=cell)
     bodies["static"] = []
@@ -426,6 +501,91 @@ def build_city(client: int, layout: CityLayout, texture_dir: Path,
                                    physicsClientId=client)
         body = pb.createMultiBody(0, col, vis, part.position,
                                   pb.getQuaternionFromEuler([0, 0, part.yaw]), physicsClientId=client)
-        pb.changeVisualShape(body, -1, textureUniqueId=tex_ids[part.texture], physicsClientId=client)
+        pb.changeVisualShape(body, -1, textureUniqueId=texture_ids[part.texture], physicsClientId=client)
         bodies.setdefault(part.category, []).append(body)
     return bodies
+
+
+def build_city(client: int, layout: CityLayout, texture_dir: Path,
+               parts: list[Part] | None = None) -> dict[str, list[int]]:
+    """Create the ground and the layout's bodies (or only ``parts`` of it) in a pybullet
+    client; returns body ids per category ("ground" holds the ground)."""
+    ground = build_ground(client, layout)
+    bodies = build_parts(client, layout, layout.parts if parts is None else parts, texture_dir, {})
+    return {"ground": [ground], **bodies}
+
+
+def camera_reach_m(far_m: float, hfov_deg: float, vfov_deg: float) -> float:
+    """The farthest a point the camera draws can be from it: the far plane cuts depth along
+    the optical axis, so the frustum's corners reach past ``far_m``."""
+    return far_m * math.sqrt(1.0 + math.tan(math.radians(hfov_deg) / 2) ** 2
+                             + math.tan(math.radians(vfov_deg) / 2) ** 2)
+
+
+class StreetCorridor:
+    """A street's corridor parts, streamed into a pybullet client as a robot drives it.
+
+    The parts are split by the arc length of their centres into CELL_M segments. While
+    the robot's arc length lies in the cell [k, k + 1) × CELL_M, exactly the segments
+    whose span along the street (their parts' extents) comes within ``reach_m`` of
+    [k × CELL_M − slack_m, (k + 1) × CELL_M + slack_m] are loaded, where ``slack_m``
+    bounds how far a sensor sits from the robot's base along the street. So every part a
+    sensor can reach from any pose in that cell is loaded, and which bodies exist is a
+    function of the cell alone: when the cell changes, segments are unloaded, then
+    loaded, each in ascending order.
+    """
+
+    def __init__(self, client: int, layout: CityLayout, street: Street, parts: list[Part],
+                 texture_dir: Path, reach_m: float, slack_m: float) -> None:
+        self.client, self.layout, self.street = client, layout, street
+        self.texture_dir, self.reach_m, self.slack_m = texture_dir, reach_m, slack_m
+        along, _, reach = _along_reach(parts, street)
+        segment = np.floor(along / CELL_M).astype(np.int64)
+        order = np.argsort(segment, kind="stable")
+        self.segment_ids, first = np.unique(segment[order], return_index=True)
+        self._parts = [parts[i] for i in order]
+        self._bounds = np.append(first, len(parts))
+        lo, hi = along[order] - reach[order], along[order] + reach[order]
+        self.segment_lo = np.minimum.reduceat(lo, first) if len(parts) else np.empty(0)
+        self.segment_hi = np.maximum.reduceat(hi, first) if len(parts) else np.empty(0)
+        self.texture_ids: dict[int, int] = {}
+        self.loaded: dict[int, list[int]] = {}  # segment id → its body ids
+        self.cell: int | None = None
+        self.peak_bodies = 0
+
+    def segment_parts(self, segment_id: int) -> list[Part]:
+        k = int(np.searchsorted(self.segment_ids, segment_id))
+        return self._parts[self._bounds[k]:self._bounds[k + 1]]
+
+    def segments_for_cell(self, cell: int) -> list[int]:
+        """The segments that must be loaded while the robot is in ``cell``, ascending."""
+        s0 = cell * CELL_M - self.slack_m - self.reach_m
+        s1 = (cell + 1) * CELL_M + self.slack_m + self.reach_m
+        keep = (self.segment_hi >= s0) & (self.segment_lo <= s1)
+        return [int(k) for k in self.segment_ids[keep]]
+
+    def advance(self, s: float) -> None:
+        """Follow the robot to arc length ``s`` (cheap unless it enters another cell)."""
+        import pybullet as pb
+
+        cell = math.floor(s / CELL_M)
+        if cell == self.cell:
+            return
+        self.cell = cell
+        wanted = self.segments_for_cell(cell)
+        for k in sorted(self.loaded.keys() - set(wanted)):
+            for body in self.loaded.pop(k):
+                pb.removeBody(body, physicsClientId=self.client)
+        for k in wanted:
+            if k not in self.loaded:
+                bodies = build_parts(self.client, self.layout, self.segment_parts(k), self.texture_dir,
+                                     self.texture_ids)
+                self.loaded[k] = [b for ids in bodies.values() for b in ids]
+        self.peak_bodies = max(self.peak_bodies, self.body_count)
+
+    @property
+    def body_count(self) -> int:
+        return sum(len(ids) for ids in self.loaded.values())
+
+    def loaded_parts(self) -> list[Part]:
+        return [p for k in sorted(self.loaded) for p in self.segment_parts(k)]
