@@ -131,60 +131,58 @@ stages:
       - reports/metrics.json:
           cache: false
   robustness:
-    foreach: ${robustness.variants}
-    do:
-      cmd: python stages/robustness.py ${item}
-      deps:
-        - stages/robustness.py
-        - data/raw/map
-        - data/raw/query
-        - data/images/map
-        - data/features
-        - reports/queries
-        - models
-        - streetloc/params.py
-        - streetloc/entry.py
-        - streetloc/logs.py
-        - streetloc/conditions.py
-        - streetloc/world.py
-        - streetloc/robot.py
-        - streetloc/sensors.py
-        - streetloc/controller.py
-        - streetloc/drive.py
-        - streetloc/faults.py
-        - streetloc/simulate.py
-        - streetloc/pca25d.py
-        - streetloc/ihs.py
-        - streetloc/depth25d.py
-        - streetloc/images.py
-        - streetloc/cnn.py
-        - streetloc/knn.py
-        - streetloc/protocols.py
-        - streetloc/train.py
-        - streetloc/localize.py
-        - streetloc/scancontext.py
-        - streetloc/refine.py
-        - streetloc/metrics.py
-        - streetloc/evaluate.py
-        - streetloc/robustness.py
-        - streetloc/io.py
-      params:
-        - world
-        - robot
-        - lidar
-        - camera
-        - controller
-        - drives.query
-        - sim
-        - images
-        - localize
-        - train.seed
-        - train.threads
-      outs:
-        - data/robustness/${item}
-      metrics:
-        - reports/robustness/${item}.json:
-            cache: false
+    cmd: python stages/robustness.py
+    deps:
+      - stages/robustness.py
+      - data/raw/map
+      - data/raw/query
+      - data/images/map
+      - data/features
+      - reports/queries
+      - models
+      - streetloc/params.py
+      - streetloc/entry.py
+      - streetloc/logs.py
+      - streetloc/conditions.py
+      - streetloc/world.py
+      - streetloc/robot.py
+      - streetloc/sensors.py
+      - streetloc/controller.py
+      - streetloc/drive.py
+      - streetloc/faults.py
+      - streetloc/simulate.py
+      - streetloc/pca25d.py
+      - streetloc/ihs.py
+      - streetloc/depth25d.py
+      - streetloc/images.py
+      - streetloc/cnn.py
+      - streetloc/knn.py
+      - streetloc/protocols.py
+      - streetloc/train.py
+      - streetloc/localize.py
+      - streetloc/scancontext.py
+      - streetloc/refine.py
+      - streetloc/metrics.py
+      - streetloc/evaluate.py
+      - streetloc/robustness.py
+      - streetloc/io.py
+    params:
+      - world
+      - robot
+      - lidar
+      - camera
+      - controller
+      - drives.query
+      - sim
+      - images
+      - localize
+      - train.seed
+      - train.threads
+      - robustness
+    outs:
+      - data/robustness
+      - reports/robustness:
+          cache: false
   robustness_summary:
     cmd: python stages/robustness_summary.py
     deps:

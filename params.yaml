@@ -142,3 +142,4 @@ localize:                     # CNN features + K-NN (paper II-D)
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm,
              noise_10cm, exposure_x0.25, exposure_x0.5, exposure_x2, blackout]
+  workers: 2                  # processes; each variant runs wholly in one

@@ -230,6 +230,7 @@ class RobustnessParams:
     variants: tuple[str, ...] = ("rain", "fog", "dusk", "night", "dropout_10", "dropout_25", "dropout_50",
                                  "noise_2cm", "noise_5cm", "noise_10cm", "exposure_x0.25", "exposure_x0.5",
                                  "exposure_x2", "blackout")
+    workers: int = _num(2, 1, 16)  # processes; each variant runs wholly in one
 
 
 @dataclass(frozen=True)

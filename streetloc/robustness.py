@@ -22,11 +22,23 @@ fault; the oracle whenever the trajectory is the same) would answer exactly as i
 did on the clear drive, so its per-query table is the ``localize`` stage's one
 (``<out>/modes.json`` says which modes were run and which were taken so). Only
 the re-recorded or faulted sensors' frames and their images are written.
+
+The variants run in ``robustness.workers`` processes, the re-recorded ones
+first (they take longest); each variant runs wholly in one process, with
+single-process simulation and images and ``train.threads // workers`` torch
+threads, so its outputs do not depend on the number of workers.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import multiprocessing as mp
 import re
+from dataclasses import dataclass
+from pathlib import Path
+
+log = logging.getLogger("streetloc.robustness")
 
 CONDITION_VARIANTS = ("clear", "rain", "fog", "dusk", "night")
 
@@ -108,6 +120,56 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
             "run": list(rerun), "from_clear_drive": [m for m in MODES if m not in rerun],
             "unchanged_recordings": sorted(unchanged)}))
         atomic_write_text(out_json, to_json({mode: table_metrics(tables[mode]) for mode in MODES}))
+
+
+@dataclass(frozen=True)
+class _VariantTask:
+    params: object
+    name: str
+    raw_dir: Path
+    images_dir: Path
+    models_dir: Path
+    index_dir: Path
+    queries_dir: Path
+    work_dir: Path
+    out_json: Path
+
+
+def _run_variant_task(task: _VariantTask) -> str:
+    run_robustness_variant(task.params, task.name, task.raw_dir, task.images_dir, task.models_dir,
+                           task.index_dir, task.queries_dir, task.work_dir, task.out_json)
+    return task.name
+
+
+def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Path, index_dir: Path,
+                         queries_dir: Path, data_out: Path, reports_out: Path) -> None:
+    """Every variant of ``robustness.variants``: ``data_out/<variant>/`` (its recordings, images
+    and ``modes.json``) and ``reports_out/<variant>.json`` (its metrics), both replaced
+    atomically as a whole."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from streetloc.io import atomic_dir
+
+    workers = min(params.robustness.workers, len(params.robustness.variants))
+    inner = replace(params, sim=replace(params.sim, workers=1), images=replace(params.images, workers=1),
+                    train=replace(params.train, threads=max(1, params.train.threads // workers)))
+    # Re-recorded variants first: they take longest, and the pool then ends evenly.
+    order = sorted(params.robustness.variants, key=lambda v: "condition" not in variant_overrides(v))
+    with atomic_dir(data_out) as tmp_data, atomic_dir(reports_out) as tmp_reports:
+        tasks = [_VariantTask(inner, v, raw_dir, images_dir, models_dir, index_dir, queries_dir,
+                              tmp_data / v, tmp_reports / f"{v}.json") for v in order]
+        with contextlib.ExitStack() as stack:
+            bar = stack.enter_context(tqdm(total=len(tasks), desc="robustness", unit="variant", disable=None))
+            if workers <= 1:
+                done = map(_run_variant_task, tasks)
+            else:  # leaving the pool's context terminates it, on success or error alike
+                done = stack.enter_context(mp.get_context("spawn").Pool(workers)).imap_unordered(
+                    _run_variant_task, tasks)
+            for name in done:
+                bar.update()
+                log.info("variant %s done", name)
 
 
 def run_robustness_summary(variants: tuple[str, ...], metrics_path, variants_dir, out_json,

@@ -143,3 +143,4 @@ localize:                     # CNN features + K-NN (paper II-D)
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [fog, dropout_25, blackout]
+  workers: 2                  # processes; each variant runs wholly in one

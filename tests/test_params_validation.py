@@ -93,13 +93,13 @@ def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed)
         assert f"got {value!r}" in msg
 
 
-STAGES = ["simulate", "images", "train", "localize", "evaluate", "report", "robustness_summary"]
+STAGES = ["simulate", "images", "train", "localize", "evaluate", "robustness", "robustness_summary", "report"]
 
 
-@pytest.mark.parametrize("stage", STAGES + ["robustness"])
+@pytest.mark.parametrize("stage", STAGES)
 def test_every_stage_exits_2_on_bad_params_and_writes_nothing(tmp_path: Path, stage):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params_with("camera.depth_min_m", 45.0)))
-    args = [sys.executable, str(ROOT / "stages" / f"{stage}.py")] + (["fog"] if stage == "robustness" else [])
+    args = [sys.executable, str(ROOT / "stages" / f"{stage}.py")]
     proc = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
