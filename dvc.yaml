@@ -87,6 +87,10 @@ stages:
       - streetloc/protocols.py
       - streetloc/train.py
       - streetloc/localize.py
+      - streetloc/images.py
+      - streetloc/pca25d.py
+      - streetloc/ihs.py
+      - streetloc/depth25d.py
       - streetloc/scancontext.py
       - streetloc/refine.py
       - streetloc/io.py
@@ -112,7 +116,14 @@ stages:
       - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/evaluate.py
+      - streetloc/cnn.py
+      - streetloc/knn.py
+      - streetloc/train.py
       - streetloc/localize.py
+      - streetloc/images.py
+      - streetloc/pca25d.py
+      - streetloc/ihs.py
+      - streetloc/depth25d.py
       - streetloc/scancontext.py
       - streetloc/refine.py
       - streetloc/metrics.py

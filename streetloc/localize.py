@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
+from streetloc.images import KIND_SENSOR
 from streetloc.io import (
     InputError,
     atomic_dir,
@@ -94,7 +95,7 @@ def query_sensor(name: str) -> str:
         return "lidar"
     if mode.kind == "oracle":
         return "poses"
-    return {"lidar25d": "lidar", "fusion": "camera", "depth25d": "camera"}[mode.query]
+    return KIND_SENSOR[mode.query]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
