@@ -4,6 +4,7 @@ stages:
     deps:
       - stages/simulate.py
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
@@ -37,6 +38,7 @@ stages:
       - stages/images.py
       - data/raw
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
@@ -58,10 +60,12 @@ stages:
       - stages/train.py
       - data/images
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/cnn.py
+      - streetloc/exacttorch.py
       - streetloc/protocols.py
       - streetloc/train.py
       - streetloc/io.py
@@ -79,10 +83,12 @@ stages:
       - data/images
       - models
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/cnn.py
+      - streetloc/exacttorch.py
       - streetloc/knn.py
       - streetloc/protocols.py
       - streetloc/train.py
@@ -112,11 +118,13 @@ stages:
       - stages/evaluate.py
       - reports/queries
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
       - streetloc/evaluate.py
       - streetloc/cnn.py
+      - streetloc/exacttorch.py
       - streetloc/knn.py
       - streetloc/train.py
       - streetloc/localize.py
@@ -152,6 +160,7 @@ stages:
       - reports/queries
       - models
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
@@ -167,6 +176,7 @@ stages:
       - streetloc/depth25d.py
       - streetloc/images.py
       - streetloc/cnn.py
+      - streetloc/exacttorch.py
       - streetloc/knn.py
       - streetloc/protocols.py
       - streetloc/train.py
@@ -201,6 +211,7 @@ stages:
       - reports/metrics.json
       - reports/robustness
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
@@ -224,6 +235,7 @@ stages:
       - reports/robustness.json
       - reports/benchmarks/knn_scaling.csv
       - streetloc/params.py
+      - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py

@@ -133,7 +133,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
   thinned_views: true         # lidar database also holds the fog-thinned map views
   pca_dims: 128               # features projected on their leading principal components (0: off)
-  batch_size: 64
+  batch_size: 16              # CNN inference batch (small batches stay in cache)
   index: brute                # brute (exact) | kdtree | hnsw (Faiss graph, for big maps)
   hnsw_m: 32
   hnsw_ef_construction: 80

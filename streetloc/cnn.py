@@ -6,7 +6,8 @@ padding 1; 3 batch norm; 4 ReLU; 5 max-pool 4×4 stride 4 (→ 56×56×16); 6 co
 32 × 3×3, padding 1; 7 batch norm; 8 ReLU; 9 max-pool 4×4 stride 4
 (→ 14×14×32 = 6272); 10 fully connected n_classes × 6272; 11 softmax; 12 class
 output (cross-entropy on the logits, which applies the softmax). Trained with
-SGD with momentum, deterministically on the CPU.
+SGD with momentum, deterministically on the CPU, with kernels whose results do not
+depend on which x86-64 CPU runs them (``streetloc.exacttorch``).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from torch import nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+from streetloc.exacttorch import torch
 
 FEATURE_LAYERS = ("pool2", "fc")
 
@@ -70,7 +72,7 @@ def train_cnn(images: np.ndarray, labels: np.ndarray, n_classes: int, cfg: Train
     set_deterministic(cfg.seed, cfg.threads)
     x = images_to_tensor(images)
     y = torch.from_numpy(labels.astype(np.int64))
-    # Channels-last memory: the convolutions train about 1.3× faster on the CPU (oneDNN).
+    # Channels-last memory: ATen's im2col convolutions read it a little faster.
     model = LocalizationCNN(n_classes, x.mean(dim=0)).to(memory_format=torch.channels_last)
     opt = torch.optim.SGD(model.parameters(), lr=cfg.learning_rate, momentum=cfg.momentum)
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -95,8 +97,7 @@ def train_cnn(images: np.ndarray, labels: np.ndarray, n_classes: int, cfg: Train
 
 def inference_network(model: LocalizationCNN) -> nn.Sequential:
     """The evaluation-mode feature layers with each batch norm folded into its
-    convolution and channels-last memory: the same function, about 1.7× faster
-    on the CPU (one query's features in ~3.5 ms on one core)."""
+    convolution and channels-last memory: the same function, faster on the CPU."""
     f = copy.deepcopy(model.features).eval()
     fused = nn.Sequential(fuse_conv_bn_eval(f[0], f[1]), f[2], f[3],
                           fuse_conv_bn_eval(f[4], f[5]), f[6], f[7])

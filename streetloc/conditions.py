@@ -41,6 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from streetloc import exactmath
+
 
 @dataclass(frozen=True)
 class Condition:
@@ -116,7 +118,7 @@ def apply_camera_condition(rgb_linear: np.ndarray, depth_m: np.ndarray, hit: np.
     sky = ~hit
     img[sky] = sky_colours(cond, sin_elevation[sky])
     if cond.fog_beta > 0.0:
-        trans = np.exp(np.float32(-cond.fog_beta) * np.where(hit, depth_m, np.inf).astype(np.float32))
+        trans = exactmath.exp(np.float32(-cond.fog_beta) * np.where(hit, depth_m, np.inf).astype(np.float32))
         img -= np.asarray(cond.sky_horizon, np.float32)
         img *= trans[..., None]
         img += np.asarray(cond.sky_horizon, np.float32)  # I·t + A·(1 − t)
@@ -132,7 +134,8 @@ def apply_camera_condition(rgb_linear: np.ndarray, depth_m: np.ndarray, hit: np.
     depth += rng.standard_normal(depth.shape, dtype=np.float32) * np.float32(cond.depth_noise_k) * depth**2
     if cond.depth_visibility_m < 1e8:
         # Returned IR power falls off with range; beyond visibility it is lost.
-        keep = rng.random(depth.shape, dtype=np.float32) < np.exp(-(depth / cond.depth_visibility_m) ** 2)
+        power = exactmath.exp(-(depth / cond.depth_visibility_m) ** 2)
+        keep = rng.random(depth.shape, dtype=np.float32) < power
         depth[~keep] = 0.0
     depth[sky] = 0.0
     np.maximum(depth, 0.0, out=depth)
@@ -146,7 +149,7 @@ def apply_lidar_condition(ranges: np.ndarray, valid: np.ndarray, min_range: floa
     r = ranges + rng.normal(0.0, cond.range_sigma_m, ranges.shape)
     keep = valid & (rng.random(ranges.shape) >= cond.dropout)
     if cond.lidar_beta > 0.0:
-        keep &= rng.random(ranges.shape) < np.exp(-2.0 * cond.lidar_beta * r)
+        keep &= rng.random(ranges.shape) < exactmath.exp(-2.0 * cond.lidar_beta * r)
     if cond.rain_hit > 0.0:
         drop_hit = rng.random(ranges.shape) < cond.rain_hit
         spurious = rng.uniform(min_range, cond.rain_max_range_m, ranges.shape)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from streetloc import exactmath
 from streetloc.params import ControllerParams
 
 AVOIDANCE_FIELD_RAD = math.radians(135.0)  # returns farther round than this are not weighted
@@ -53,7 +54,7 @@ def braitenberg_stimuli(ranges: np.ndarray, azimuth_rad: np.ndarray, threshold: 
     when only a sector of the scan is given.
     """
     a = np.clip(1.0 - ranges / threshold, 0.0, 1.0)
-    az = np.angle(np.exp(1j * azimuth_rad))  # wrap to (-π, π]
+    az = exactmath.wrap_angle(azimuth_rad)
     w = np.where(np.abs(az) <= AVOIDANCE_FIELD_RAD, 0.5 * (1.0 + np.cos(az)), 0.0)
     d_az = 2 * math.pi / len(azimuth_rad) if azimuth_step_rad is None else azimuth_step_rad
     left = float(np.sum((w * a)[az > 0]) * d_az)

@@ -13,6 +13,7 @@ like-with-like database.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,11 +45,11 @@ class CameraModel:
 
     @property
     def half_hfov(self) -> float:
-        return float(np.arctan((self.width / 2) / self.fx))
+        return math.atan((self.width / 2) / self.fx)
 
     @property
     def half_vfov(self) -> float:
-        return float(np.arctan((self.height / 2) / self.fy))
+        return math.atan((self.height / 2) / self.fy)
 
 
 def depth_to_points(depth_m: np.ndarray, cam: CameraModel, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -79,7 +80,7 @@ def lidar_in_camera_view(points: np.ndarray, cam: CameraModel) -> np.ndarray:
     x = rel[:, 0]
     ahead = x > 1e-6
     safe_x = np.where(ahead, x, 1.0)
-    inside = (ahead & (np.abs(rel[:, 1]) / safe_x <= np.tan(cam.half_hfov))
-              & (np.abs(rel[:, 2]) / safe_x <= np.tan(cam.half_vfov))
+    inside = (ahead & (np.abs(rel[:, 1]) / safe_x <= math.tan(cam.half_hfov))
+              & (np.abs(rel[:, 2]) / safe_x <= math.tan(cam.half_vfov))
               & (x >= cam.depth_min_m) & (x <= cam.depth_max_m))
     return points[inside]

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from streetloc import exactmath
 from streetloc.conditions import CONDITIONS, Condition, apply_camera_condition, apply_lidar_condition
 from streetloc.controller import (
     AVOIDANCE_FIELD_RAD,
@@ -87,7 +88,7 @@ class SimContext:
                         camera_reach_m(cam.far_m, cam.hfov_deg, vertical_fov_deg(cam)))
             g = robot.geometry
             # A sensor is displaced along the street from the base by at most its offset.
-            slack = max(float(np.linalg.norm(g.lidar_offset)), float(np.linalg.norm(g.camera_offset)))
+            slack = max(exactmath.norm(g.lidar_offset), exactmath.norm(g.camera_offset))
             corridor = StreetCorridor(client, layout, layout.streets[street_index - 1], corridor_parts,
                                       workdir / "textures", reach, slack)
         return cls(client, params, layout.streets, bodies, robot, Lidar(params.lidar),
@@ -197,7 +198,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
     elevations = ctx.lidar.elevations
     control_az = np.arange(c.control_azimuth_steps) * 2 * math.pi / c.control_azimuth_steps
     # Only returns the Braitenberg weights count are cast (within ±135° of ahead).
-    control_az = control_az[np.abs(np.angle(np.exp(1j * control_az))) <= AVOIDANCE_FIELD_RAD + 1e-9]
+    control_az = control_az[np.abs(exactmath.wrap_angle(control_az)) <= AVOIDANCE_FIELD_RAD + 1e-9]
     control_dirs = beam_directions(elevations[elevations <= 0.0], np.degrees(control_az))
     steps_per_tick = max(1, round(1.0 / (p.lidar.rate_hz * p.sim.timestep_s)))
     speed = c.cruise_speed_mps * drive.speed_scale
@@ -235,7 +236,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
         if ctx.corridor is not None:
             # Before a frame or the next control scan looks from this pose.
             ctx.corridor.advance(float(s_now))
-        res.metres += float(np.linalg.norm(pos[:2] - prev_xy))
+        res.metres += exactmath.norm(pos[:2] - prev_xy)
         prev_xy = pos[:2].copy()
         s_lo, s_hi = min(s_lo, s_now), max(s_hi, s_now)
         contacts = {cp[2] for cp in pb.getContactPoints(bodyA=ctx.robot.body, physicsClientId=ctx.client)}

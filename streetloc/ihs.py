@@ -14,6 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from streetloc import exactmath
+
 FUSION_MODES = ("replace", "blend")
 
 
@@ -34,7 +36,7 @@ def rgb_to_ihs(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     num = 0.5 * ((r - g) + (r - b))
     den = np.sqrt((r - g) ** 2 + (r - b) * (g - b))
     grey = den <= (1e-6 if rgb.dtype == np.float32 else 1e-12)
-    theta = np.degrees(np.arccos(np.clip(num / np.where(grey, 1, den), -1, 1)))
+    theta = np.degrees(exactmath.arccos(np.clip(num / np.where(grey, 1, den), -1, 1)))
     hue = np.where(b <= g, theta, 360 - theta)
     hue = np.where(grey | (hue >= 360), 0, hue).astype(rgb.dtype)  # 360° is 0°
     darkest = np.minimum(np.minimum(r, g), b)
@@ -62,7 +64,7 @@ def ihs_to_rgb(intensity: np.ndarray, hue_deg: np.ndarray, sat: np.ndarray) -> n
     rg = 1 - gb - br
     hr = np.radians(h - dtype(120) * gb - dtype(240) * br)
     low = i * (1 - s)
-    high = i * (1 + s * np.cos(hr) / np.cos(dtype(np.pi / 3) - hr))
+    high = i * (1 + s * exactmath.cos(hr) / exactmath.cos(dtype(np.pi / 3) - hr))
     mid = 3 * i - (low + high)
     # Sector RG → (R, G, B) = (high, mid, low); GB → (low, high, mid); BR → (mid, low, high).
     return np.stack([high * rg + low * gb + mid * br, mid * rg + high * gb + low * br,

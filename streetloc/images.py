@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from streetloc import exactmath
 from streetloc.depth25d import CameraModel, depth_to_25d_image, lidar_in_camera_view
 from streetloc.ihs import fuse_rgbd
 from streetloc.io import InputError, atomic_write_text, read_depth_png, read_pcd, read_rgb_png, write_rgb_png
@@ -78,7 +79,7 @@ def thin_like_fog(points: np.ndarray, beta: float, rng: np.random.Generator) -> 
     """The returns a LiDAR would still get through fog of extinction ``beta`` (1/m): each
     kept with the two-way transmission ``exp(-2·beta·r)`` (as ``conditions`` models fog)."""
     r = np.linalg.norm(points, axis=1)
-    return points[rng.random(len(points)) < np.exp(-2.0 * beta * r)]
+    return points[rng.random(len(points)) < exactmath.exp(-2.0 * beta * r)]
 
 
 def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.ndarray | None,

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sklearn.decomposition import PCA
 from sklearn.neighbors import NearestNeighbors
+
+from streetloc.exacttorch import torch
 
 INDEX_KINDS = ("brute", "kdtree", "hnsw")
 
@@ -30,10 +32,35 @@ class IndexSpec:
     ef_search: int = 64
 
 
+class _BruteIndex:
+    """Exact Euclidean search over every row (eq. 8).
+
+    Squared distances ‖q‖² + ‖d‖² − 2·q·d in float64, the products by torch's MKL
+    GEMM pinned to one code branch (``streetloc.exacttorch``): scikit-learn's brute
+    search multiplies with numpy's OpenBLAS, whose kernel, and so whose bits, depend on
+    the CPU. Ties go to the lower row (stable sort)."""
+
+    def __init__(self, data: np.ndarray, k: int) -> None:
+        self.k = k
+        rows = np.asarray(data, dtype=np.float64)
+        self.rows, self.sq = torch.tensor(rows), (rows * rows).sum(axis=1)
+
+    def kneighbors(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(queries, dtype=np.float64)
+        cross = (torch.tensor(q) @ self.rows.T).numpy()
+        d2 = (q * q).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * cross
+        idx = np.argsort(d2, axis=1, kind="stable")[:, :self.k]
+        dist = np.sqrt(np.maximum(np.take_along_axis(d2, idx, axis=1), 0.0))
+        return dist.astype(np.float32), idx.astype(np.int64)
+
+
 class _HnswIndex:
     """Faiss HNSW behind scikit-learn's ``kneighbors`` signature (Euclidean distances)."""
 
     def __init__(self, data: np.ndarray, k: int, spec: IndexSpec) -> None:
+        # Faiss loads an AVX2, AVX-512 or generic build by CPU; pinning the AVX2 one gives
+        # the same distances, and so the same graph, everywhere.
+        os.environ.setdefault("FAISS_OPT_LEVEL", "avx2")
         import faiss
 
         self.k = k
@@ -61,20 +88,45 @@ class _HnswIndex:
 
 @dataclass(frozen=True)
 class Projection:
-    """Features onto their leading principal components (fitted by scikit-learn's PCA),
+    """Features onto their leading principal components (:func:`fit_projection`),
     kept as plain arrays so that an index can be saved and rebuilt exactly."""
 
     mean: np.ndarray  # (d,)
     components: np.ndarray  # (c, d)
 
     def transform(self, x: np.ndarray) -> np.ndarray:
-        return ((np.asarray(x, np.float32) - self.mean) @ self.components.T).astype(np.float32)
+        centred = torch.tensor(np.asarray(x, np.float64) - self.mean.astype(np.float64))
+        return (centred @ torch.tensor(self.components.astype(np.float64)).T).numpy().astype(np.float32)
+
+
+def fit_projection(data: np.ndarray, dims: int, seed: int, power_iterations: int = 7,
+                   oversamples: int = 10) -> Projection:
+    """The leading ``dims`` principal components of the rows, by randomized SVD (Halko,
+    Martinsson & Tropp 2011, Alg. 4.4 with QR re-orthonormalisation; scikit-learn's
+    ``PCA(svd_solver="randomized")`` with its defaults of 10 oversamples and 7 power
+    iterations). Done here in float64 torch (MKL pinned, ``streetloc.exacttorch``)
+    rather than by scikit-learn, whose products go to numpy's CPU-dependent OpenBLAS.
+    Signs as scikit-learn's ``svd_flip``: each component's largest entry is positive."""
+    x = np.asarray(data, dtype=np.float64)
+    mean = x.mean(axis=0)
+    a = torch.tensor(x - mean)
+    omega = np.random.default_rng(seed).standard_normal((x.shape[1], dims + oversamples))
+    q, _ = torch.linalg.qr(a @ torch.tensor(omega))
+    for _ in range(power_iterations):
+        q, _ = torch.linalg.qr(a.T @ q)
+        q, _ = torch.linalg.qr(a @ q)
+    _, _, vt = torch.linalg.svd(q.T @ a, full_matrices=False)
+    components = vt[:dims].numpy()
+    rows = np.arange(dims)
+    signs = np.sign(components[rows, np.abs(components).argmax(axis=1)])
+    components = components * np.where(signs == 0, 1.0, signs)[:, None]
+    return Projection(mean.astype(np.float32), components.astype(np.float32))
 
 
 @dataclass(frozen=True)
 class FeatureIndex:
     projection: Projection | None
-    neighbours: NearestNeighbors | _HnswIndex
+    neighbours: NearestNeighbors | _BruteIndex | _HnswIndex
     data: np.ndarray  # the (projected) database rows the search runs over
     k: int
 
@@ -92,8 +144,7 @@ def build_index(database: np.ndarray, k: int, pca_dims: int = 0, seed: int = 0,
     data = np.asarray(database, dtype=np.float32)
     projection = None
     if 0 < pca_dims < min(data.shape):
-        pca = PCA(n_components=pca_dims, svd_solver="randomized", random_state=seed).fit(data)
-        projection = Projection(pca.mean_.astype(np.float32), pca.components_.astype(np.float32))
+        projection = fit_projection(data, pca_dims, seed)
         data = projection.transform(data)
     return index_over(data, projection, k, spec)
 
@@ -106,8 +157,9 @@ def index_over(data: np.ndarray, projection: Projection | None, k: int, spec: In
     k = min(k, len(data))
     if spec.kind == "hnsw":
         return FeatureIndex(projection, _HnswIndex(data, k, spec), data, k)
-    algorithm = "brute" if spec.kind == "brute" else "kd_tree"
-    nn = NearestNeighbors(n_neighbors=k, algorithm=algorithm, metric="euclidean")
+    if spec.kind == "brute":
+        return FeatureIndex(projection, _BruteIndex(data, k), data, k)
+    nn = NearestNeighbors(n_neighbors=k, algorithm="kd_tree", metric="euclidean")
     return FeatureIndex(projection, nn.fit(data), data, k)
 
 

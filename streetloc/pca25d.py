@@ -30,9 +30,12 @@ A scan (points in the LiDAR's frame) becomes a 224×224×3 image in four steps:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from streetloc import exactmath
 
 AXES = ("heading", "pca")
 
@@ -74,16 +77,22 @@ def principal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (eq. 1), Eᵀ C E = Λ (eq. 2). Returns the eigenvalues in decreasing order
     and the unit eigenvectors as the rows of a 3×3 matrix, in the same order.
     """
-    xi = (points - points.mean(axis=0)).T
-    cov = xi @ xi.T / points.shape[0]
-    values, vectors = np.linalg.eigh(cov)
-    order = np.argsort(values)[::-1]
-    return values[order], vectors[:, order].T
+    xi = points - points.mean(axis=0)
+    x, y, z = xi[:, 0], xi[:, 1], xi[:, 2]
+    m = points.shape[0]
+    # C entry by entry (element-wise products, fixed-order sums) and the closed-form
+    # eigen-decomposition: LAPACK's eigh and BLAS products differ by CPU.
+    entries = [float(np.sum(u * v)) / m for u, v in ((x, x), (y, y), (z, z), (x, y), (x, z), (y, z))]
+    (l1, l2, l3), e3 = _eigen3(*entries)
+    e1 = _eigenvector(*entries, l1)
+    e3, e1 = np.array([float(c) for c in e3]), np.array([float(c) for c in e1])
+    return np.array([float(l1), float(l2), float(l3)]), np.stack([e1, np.cross(e3, e1), e3])
 
 
 def _orient_by_third_moment(axes: np.ndarray, centred: np.ndarray) -> np.ndarray:
     """Flip each axis so that the points' third moment along it is ≥ 0."""
-    moments = np.sum((centred @ axes.T) ** 3, axis=0)
+    along = exactmath.rotate(centred, axes)
+    moments = np.sum(along * along * along, axis=0)
     return axes * np.where(moments < 0, -1.0, 1.0)[:, None]
 
 
@@ -95,7 +104,7 @@ def project_uv(points: np.ndarray) -> np.ndarray:
     """
     _, axes = principal_axes(points)
     centred = points - points.mean(axis=0)
-    return centred @ _orient_by_third_moment(axes[:2], centred).T
+    return exactmath.rotate(centred, _orient_by_third_moment(axes[:2], centred))
 
 
 def fit_ground(points: np.ndarray, g: GroundSpec) -> tuple[np.ndarray, float]:
@@ -104,12 +113,12 @@ def fit_ground(points: np.ndarray, g: GroundSpec) -> tuple[np.ndarray, float]:
     # A wide band first (the robot may tilt), then narrower ones, so that raised
     # sidewalks next to the road stop pulling the plane up.
     for band in np.array([2.0, 1.0, 0.6, 0.4, 0.2]) * g.band_m:
-        near = points[np.abs(points @ normal + offset) < band]
+        near = points[np.abs(exactmath.matmul(points, normal) + offset) < band]
         if len(near) < 10:
             break
         _, axes = principal_axes(near)
         n = axes[2] if axes[2, 2] > 0 else -axes[2]
-        normal, offset = n, -float(near.mean(axis=0) @ n)
+        normal, offset = n, -exactmath.dot(near.mean(axis=0), n)
     return normal, offset
 
 
@@ -123,13 +132,17 @@ def _eigen3(a00, a11, a22, a01, a02, a12):
     inv = 1.0 / np.where(p > 1e-30, p, 1.0)
     b00, b11, b22, b01, b02, b12 = d0 * inv, d1 * inv, d2 * inv, a01 * inv, a02 * inv, a12 * inv
     det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-    phi = np.arccos(np.clip(det / 2.0, -1.0, 1.0)) / 3.0
+    phi = exactmath.arccos(np.clip(det / 2.0, -1.0, 1.0)) / 3.0
     l1 = q + 2.0 * p * np.cos(phi)
     l3 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
     l2 = 3.0 * q - l1 - l3
-    # The weakest eigenvector is orthogonal to the rows of (C − λ3·I): take the
-    # longest of the cross products of two of its rows.
-    m00, m11, m22 = a00 - l3, a11 - l3, a22 - l3
+    return (l1, l2, l3), _eigenvector(a00, a11, a22, a01, a02, a12, l3)
+
+
+def _eigenvector(a00, a11, a22, a01, a02, a12, lam):
+    """The unit eigenvector of eigenvalue ``lam``: orthogonal to the rows of (C − λ·I),
+    the longest of the cross products of two of its rows."""
+    m00, m11, m22 = a00 - lam, a11 - lam, a22 - lam
     rows = ((m00, a01, a02), (a01, m11, a12), (a02, a12, m22))
     best = best_norm = None
     for i, j in ((0, 1), (0, 2), (1, 2)):
@@ -145,9 +158,8 @@ def _eigen3(a00, a11, a22, a01, a02, a12):
     length = np.sqrt(best_norm)
     ok = length > 1e-30
     inv_len = 1.0 / np.where(ok, length, 1.0)
-    e3 = (np.where(ok, best[0] * inv_len, 0.0), np.where(ok, best[1] * inv_len, 0.0),
-          np.where(ok, best[2] * inv_len, 1.0))
-    return (l1, l2, l3), e3
+    return (np.where(ok, best[0] * inv_len, 0.0), np.where(ok, best[1] * inv_len, 0.0),
+            np.where(ok, best[2] * inv_len, 1.0))
 
 
 def symmetric_eigen3(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,8 +183,8 @@ def organise_scan(points: np.ndarray, elevations_deg: np.ndarray, azimuth_steps:
     Returns the (beams, azimuths, 3) grid and its validity mask. Sensor noise
     changes ranges, not directions, so the indices are exact.
     """
-    el = np.degrees(np.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1])))
-    az = np.degrees(np.arctan2(points[:, 1], points[:, 0])) % 360.0
+    el = np.degrees(exactmath.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1])))
+    az = np.degrees(exactmath.arctan2(points[:, 1], points[:, 0])) % 360.0
     beams = len(elevations_deg)
     step_el = (elevations_deg[-1] - elevations_deg[0]) / max(beams - 1, 1)
     b = np.clip(np.rint((el - elevations_deg[0]) / (step_el if beams > 1 else 1.0)), 0, beams - 1)
@@ -240,11 +252,11 @@ def pca_noise_mask(grid: np.ndarray, valid: np.ndarray, angular_step_rad: float,
 
 def _rotation_taking(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation that takes unit vector ``a`` onto unit vector ``b``."""
-    v, c = np.cross(a, b), float(a @ b)
-    if np.linalg.norm(v) < 1e-12:
+    v, c = np.cross(a, b), exactmath.dot(a, b)
+    if exactmath.norm(v) < 1e-12:
         return np.eye(3)
     vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+    return np.eye(3) + vx + exactmath.matmul(vx, vx) / (1.0 + c)
 
 
 def scan_to_uvh(grid: np.ndarray, valid: np.ndarray, angular_step_rad: float, axes: str,
@@ -256,7 +268,7 @@ def scan_to_uvh(grid: np.ndarray, valid: np.ndarray, angular_step_rad: float, ax
     keep = pca_noise_mask(grid, valid, angular_step_rad, noise, wrap_columns)
     points = grid[keep]
     normal, offset = fit_ground(grid[valid], ground)
-    height = points @ normal + offset
+    height = exactmath.matmul(points, normal) + offset
     above = height > ground.clearance_m
     pts, height = points[above], height[above]
     ranges = np.linalg.norm(pts, axis=1)
@@ -266,7 +278,7 @@ def scan_to_uvh(grid: np.ndarray, valid: np.ndarray, angular_step_rad: float, ax
         uv = project_uv(pts)  # eq. 3 centres the scan on its centroid
     else:
         level = _rotation_taking(normal, np.array([0.0, 0.0, 1.0]))
-        uv = (pts @ level.T)[:, :2]
+        uv = exactmath.rotate(pts, level)[:, :2]
     return uv, height, ranges
 
 
@@ -303,7 +315,7 @@ class BeamPattern:
     def angular_step_rad(self) -> float:
         el = self.elevations_deg
         step_el = (el[-1] - el[0]) / max(len(el) - 1, 1)
-        return float(np.radians(max(step_el, 360.0 / self.azimuth_steps)))
+        return math.radians(max(step_el, 360.0 / self.azimuth_steps))
 
 
 def lidar_to_25d_image(points: np.ndarray, axes: str = "heading", *, ground: GroundSpec,

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from streetloc import exactmath
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,6 @@ def refine_pose(map_xy: np.ndarray, map_yaw: float, rel: np.ndarray) -> tuple[np
     Both sensors sit at the same place on their robots, so the sensor-to-sensor
     transform is the robot-to-robot one (to within the robots' small tilt)."""
     c, s = np.cos(map_yaw), np.sin(map_yaw)
-    xy = map_xy + np.array([[c, -s], [s, c]]) @ rel[:2, 3]
-    yaw = map_yaw + np.arctan2(rel[1, 0], rel[0, 0])
+    xy = map_xy + exactmath.matmul(np.array([[c, -s], [s, c]]), rel[:2, 3])
+    yaw = map_yaw + math.atan2(rel[1, 0], rel[0, 0])
     return xy, float((yaw + np.pi) % (2 * np.pi) - np.pi)

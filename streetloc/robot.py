@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from streetloc import exactmath
 from streetloc.params import CameraParams, LidarParams, RobotParams
 
 WHEEL_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
@@ -138,4 +139,4 @@ class Robot:
         """World position of a base-frame offset, and the base's rotation matrix."""
         pos, quat = self.pose()
         rot = np.asarray(self._pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-        return pos + rot @ np.asarray(offset), rot
+        return pos + exactmath.matmul(rot, np.asarray(offset, dtype=np.float64)), rot

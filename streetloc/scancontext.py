@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from streetloc import exactmath
+
 
 @dataclass(frozen=True)
 class ScanContextSpec:
@@ -31,7 +33,7 @@ def scan_context(points: np.ndarray, sensor_height_m: float, spec: ScanContextSp
                  ) -> np.ndarray:
     """(rings, sectors) descriptor of one scan (sensor frame, z up)."""
     r = np.hypot(points[:, 0], points[:, 1])
-    theta = np.arctan2(points[:, 1], points[:, 0]) % (2 * np.pi)
+    theta = exactmath.arctan2(points[:, 1], points[:, 0]) % (2 * np.pi)
     height = points[:, 2] + sensor_height_m
     keep = (r < spec.max_radius_m) & (height > 0)
     ring = np.minimum((r[keep] / spec.max_radius_m * spec.rings).astype(np.int64), spec.rings - 1)
@@ -56,7 +58,7 @@ def column_shift_distance(query: np.ndarray, candidates: np.ndarray) -> tuple[np
     shifted = query[:, idx]  # (rings, shift, sector): query rolled by each shift
     q_norm = np.linalg.norm(shifted, axis=0)  # (shift, sector)
     c_norm = np.linalg.norm(candidates, axis=1)  # (c, sector)
-    dot = np.einsum("rsk,crk->csk", shifted, candidates)  # (c, shift, sector)
+    dot = (shifted[None] * candidates[:, :, None, :]).sum(axis=1)  # (c, shift, sector)
     denom = q_norm[None] * c_norm[:, None, :]
     both_empty = (q_norm[None] == 0) & (c_norm[:, None, :] == 0)
     cos = np.where(denom > 0, dot / np.where(denom > 0, denom, 1.0), np.where(both_empty, 1.0, 0.0))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from streetloc import exactmath
 from streetloc.conditions import Condition, light_direction
 from streetloc.params import CameraParams, LidarParams
 
@@ -70,7 +71,7 @@ class Lidar:
         p = self.params
         dirs = self.directions if directions is None else directions
         far = p.max_range_m if max_range is None else max_range
-        world = dirs.reshape(-1, 3) @ rotation.T
+        world = exactmath.rotate(dirs.reshape(-1, 3), rotation)
         start = origin + world * p.min_range_m
         frac, _ = cast_rays(client, start, origin + world * far, p.num_threads)
         hit = frac < 1.0
@@ -150,6 +151,6 @@ class Camera:
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(p.height_px, p.width_px, 4)
         buf = np.asarray(depth_buf, dtype=np.float64).reshape(p.height_px, p.width_px)
         # Sine of each pixel ray's elevation: the world-z component of the unit ray.
-        sin_elevation = self._unit_rays @ rotation[2].astype(np.float32)
+        sin_elevation = exactmath.matmul(self._unit_rays, rotation[2].astype(np.float32))
         return CameraFrame(rgba[..., :3].astype(np.float32) / np.float32(255.0),
                            depth_from_buffer(buf, p.near_m, p.far_m), buf < 1.0, sin_elevation)

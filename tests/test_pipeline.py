@@ -325,6 +325,28 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     _run(["dvc", "status"], clone)
 
 
+# What an AVX2-only x86-64 machine runs, emulated on this one: numpy's AVX-512 loops off,
+# oneMKL, oneDNN and ATen capped at AVX2. OPENBLAS_CORETYPE is left alone here (some
+# machines set it); scripts/check_blas_kernel.py varies it on the default params.
+EMULATED_AVX2_CPU = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+                     "MKL_ENABLE_INSTRUCTIONS": "AVX2", "ONEDNN_MAX_CPU_ISA": "AVX2",
+                     "ATEN_CPU_CAPABILITY": "avx2"}
+
+
+def test_emulated_avx2_cpu_gives_the_same_outputs(clone: Path):
+    """Every stage re-run under the CPU knobs writes the same bytes as the plain run."""
+    _run(["dvc", "repro"], clone)
+    before = _out_hashes(clone)
+    env = {**os.environ, **EMULATED_AVX2_CPU, "DVC_NO_ANALYTICS": "1",
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    proc = subprocess.run(["dvc", "repro", "--force"], cwd=clone, env=env, capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    after = _out_hashes(clone)
+    differing = sorted(stage for stage in before if before[stage] != after.get(stage))
+    assert not differing, f"stages whose outputs depend on the CPU: {differing}"
+
+
 # Last: it re-records with other params, which later tests would then have to re-run.
 def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
     before = _out_hashes(clone)
