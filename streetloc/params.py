@@ -215,7 +215,7 @@ class LocalizeParams:
     # (images.thinned_beta), so that a query in fog finds its place.
     thinned_views: bool = True
     pca_dims: int = _num(128, 0, 6272)
-    batch_size: int = _num(64, 1, 4096)
+    batch_size: int = _num(16, 1, 4096)
     # The K-NN search structure (streetloc/knn.py): brute force is the exact reference.
     index: str = _choice("brute", ("brute", "kdtree", "hnsw"))
     hnsw_m: int = _num(32, 4, 128)
