@@ -11,6 +11,7 @@ from streetloc.io import InputError, atomic_dir, atomic_write_text, to_json
 from streetloc.localize import MODES
 from streetloc.metrics import error_distance, localization_metrics, paper_mse
 from streetloc.protocols import PROTOCOLS
+from streetloc.world import generate_city, street_name
 
 
 def read_queries(queries_dir: Path, protocol: str, mode: str) -> pd.DataFrame:
@@ -39,7 +40,8 @@ def per_street_rows(protocol: str, mode: str, t: pd.DataFrame) -> list[dict]:
     for street in sorted(t["true_street"].unique()):
         m = (t["true_street"] == street).to_numpy()
         sub = t[m]
-        rows.append({"protocol": protocol, "mode": mode, "street": int(street), "n_queries": int(m.sum()),
+        rows.append({"protocol": protocol, "mode": mode, "street": int(street),
+                     "street_name": street_name(int(street)), "n_queries": int(m.sum()),
                      "street_accuracy": round(float((sub["pred_street"] == street).mean()), 6),
                      "paper_mse": round(paper_mse(shares[m], onehot[m]), 6),
                      "med_m": round(float(sub["error_m"].mean()), 6)})
@@ -57,7 +59,6 @@ def run_evaluate_stage(queries_dir: Path, metrics_path: Path, per_street_path: P
                        world_params) -> None:
     """metrics.json, per_street.csv and the plots (error CDFs, confusions, trajectory map)."""
     from streetloc.plots import confusion_figure, error_cdf_figure, trajectory_map_figure
-    from streetloc.world import generate_city
 
     metrics: dict = {}
     per_street: list[dict] = []

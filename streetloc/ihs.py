@@ -71,6 +71,19 @@ def ihs_to_rgb(intensity: np.ndarray, hue_deg: np.ndarray, sat: np.ndarray) -> n
                      low * rg + mid * gb + high * br], axis=-1)
 
 
+def ihs_with_intensity(rgb: np.ndarray, intensity: np.ndarray, new_intensity: np.ndarray) -> np.ndarray:
+    """``ihs_to_rgb(new_intensity, *rgb_to_ihs(rgb)[1:])`` in closed form: RGB → IHS, I
+    replaced, IHS → RGB.
+
+    H and S are invariant to scaling the RGB vector (S = 1 − min/I, and θ depends on
+    channel ratios only), and the inverse (eq. 6–7) is linear in I at fixed H and S, so
+    the round trip is ``rgb · I'/I``; black (I = 0, grey by convention: H = S = 0) becomes
+    the grey ``(I', I', I')``. This skips the arccos and the two cosines per pixel
+    (``tests/test_ihs.py`` checks the two against each other)."""
+    scale = new_intensity / np.where(intensity > 0, intensity, 1)
+    return np.where((intensity > 0)[..., None], rgb * scale[..., None], new_intensity[..., None])
+
+
 def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float = 0.4,
               depth_max_m: float = 40.0, mode: str = "replace", weight: float = 1.0,
               size_px: int = 224) -> np.ndarray:
@@ -79,12 +92,13 @@ def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float 
         raise ValueError(f"mode must be one of {FUSION_MODES}, got {mode!r}")
     if rgb_uint8.shape[:2] != depth_m.shape:
         raise ValueError(f"RGB {rgb_uint8.shape[:2]} and depth {depth_m.shape} differ in size")
-    intensity, hue, sat = rgb_to_ihs(rgb_uint8.astype(np.float32) / np.float32(255))
+    rgb = rgb_uint8.astype(np.float32) / np.float32(255)
+    intensity = rgb.sum(axis=-1) / np.float32(3)
     has_depth = depth_m > 0
     near_bright = 1 - np.clip((depth_m.astype(np.float32) - depth_min_m) / (depth_max_m - depth_min_m), 0, 1)
     w = 1.0 if mode == "replace" else weight
     fused_i = np.where(has_depth, (1 - w) * intensity + w * near_bright, intensity).astype(np.float32)
-    out = np.clip(ihs_to_rgb(fused_i, hue, sat), 0, 1)
+    out = np.clip(ihs_with_intensity(rgb, intensity, fused_i), 0, 1)
     img = np.rint(out * 255).astype(np.uint8)
     if img.shape[:2] != (size_px, size_px):
         img = cv2.resize(img, (size_px, size_px), interpolation=cv2.INTER_AREA)

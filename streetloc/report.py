@@ -30,7 +30,7 @@ ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels", "scancontext": "ring 
 def _md_table(df: pd.DataFrame) -> str:
     cols = list(df.columns)
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, row in df.iterrows():
+    for row in df.itertuples(index=False):  # per-column types: integer columns print as integers
         lines.append("| " + " | ".join(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row) + " |")
     return "\n".join(lines)
 
@@ -124,9 +124,9 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         for mode, v in modes.items():
             full.append({"protocol": protocol, "mode": mode, **v})
     ps = per_street[per_street["protocol"] == "drives"].pivot_table(
-        index="street", columns="mode", values=["street_accuracy", "paper_mse"]).round(3)
+        index=["street", "street_name"], columns="mode", values=["street_accuracy", "paper_mse"]).round(3)
     ps.columns = [f"{a} ({b})" for a, b in ps.columns]
-    ps = ps.reset_index()
+    ps = ps.reset_index().rename(columns={"street_name": "name"})
     sections = [
         "# streetloc report",
         "Outdoor localization of a 4-wheel robot from 3D data, reproducing *Outdoor Localization of "

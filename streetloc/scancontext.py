@@ -1,14 +1,21 @@
-"""Scan Context (Kim & Kim, IROS 2018), a LiDAR place-recognition baseline.
+"""Scan Context (Kim & Kim, IROS 2018), a LiDAR place-recognition baseline, as its authors
+publish it (the paper and their public C++/MATLAB/Python code).
 
-Following the paper's defaults: a polar grid of 20 rings × 60 sectors around
-the sensor, each bin holding the maximum point height (here: above the
-ground, so empty bins are 0); the radius is the LiDAR's maximum range (the
-paper's 80 m suits a 120 m HDL-64; ours reaches 30 m). Retrieval: the ring
-key (per ring, the fraction of occupied sectors: rotation-invariant) finds 10
-candidates in a k-d tree; each candidate is scored by the column-shift
-distance — the mean over sectors of 1 − cosine similarity of matching
-columns, minimised over all 60 shifts — and the best candidate wins. The
-winning shift gives the yaw between the scans.
+* Descriptor (Sec. III-A): a polar grid of 20 rings × 60 sectors (the published defaults)
+  around the sensor, each bin the maximum height of its points. Heights are the points' z
+  plus the sensor's height above the ground (the code's ``LIDAR_HEIGHT`` offset), so the
+  ground is at 0 and bins are non-negative; an empty bin is 0. Adapted: the radius is the
+  LiDAR's maximum range (the published 80 m suits a 120 m HDL-64; ours reaches 30 m).
+* Ring key (Sec. III-C): per ring, the mean of its bins, as the authors' code computes it
+  (``makeRingkeyFromScancontext``, ``sc2rk``; the paper's eq. 7 writes the occupancy ratio
+  ‖r‖₀/N_s instead). Rotation-invariant; 10 candidates from a k-d tree over it (the
+  code's ``NUM_CANDIDATES_FROM_TREE``).
+* Distance (Sec. III-B, eq. 5–6): for each column shift, the mean cosine similarity over
+  the columns non-empty in both descriptors (a column empty on either side is skipped,
+  as the code does), distance = 1 − similarity, minimised over every shift; the best
+  candidate wins and its shift gives the yaw between the scans. Kept: the exhaustive
+  search over all 60 shifts of the authors' Python code, not the C++ sector-key
+  pre-alignment (which only saves time).
 """
 
 from __future__ import annotations
@@ -44,14 +51,15 @@ def scan_context(points: np.ndarray, sensor_height_m: float, spec: ScanContextSp
 
 
 def ring_key(desc: np.ndarray) -> np.ndarray:
-    """Per ring, the fraction of occupied sectors (invariant to the sensor's yaw)."""
-    return (desc > 0).mean(axis=-1)
+    """Per ring, the mean of its bins (the authors' code; invariant to the sensor's yaw)."""
+    return desc.mean(axis=-1)
 
 
 def column_shift_distance(query: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance of a (rings, sectors) query to (c, rings, sectors) candidates, minimised over
-    every column shift: (best distance (c,), best shift (c,)). Columns empty in both count as
-    a match; a column empty in one only counts as dissimilar."""
+    every column shift: (best distance (c,), best shift (c,)). At shift k, query column
+    j + k is compared with candidate column j; only columns non-empty in both count, and
+    a shift with none scores similarity 0 (distance 1)."""
     rings, sectors = query.shape
     shifts = np.arange(sectors)
     idx = (np.arange(sectors)[None, :] + shifts[:, None]) % sectors  # (shift, sector)
@@ -59,10 +67,11 @@ def column_shift_distance(query: np.ndarray, candidates: np.ndarray) -> tuple[np
     q_norm = np.linalg.norm(shifted, axis=0)  # (shift, sector)
     c_norm = np.linalg.norm(candidates, axis=1)  # (c, sector)
     dot = (shifted[None] * candidates[:, :, None, :]).sum(axis=1)  # (c, shift, sector)
-    denom = q_norm[None] * c_norm[:, None, :]
-    both_empty = (q_norm[None] == 0) & (c_norm[:, None, :] == 0)
-    cos = np.where(denom > 0, dot / np.where(denom > 0, denom, 1.0), np.where(both_empty, 1.0, 0.0))
-    dist = (1.0 - cos).mean(axis=2)  # (c, shift)
+    engaged = (q_norm[None] > 0) & (c_norm[:, None, :] > 0)
+    denom = np.where(engaged, q_norm[None] * c_norm[:, None, :], 1.0)
+    cos_sum = np.where(engaged, dot / denom, 0.0).sum(axis=2)  # (c, shift)
+    n_engaged = engaged.sum(axis=2)
+    dist = 1.0 - np.where(n_engaged > 0, cos_sum / np.maximum(n_engaged, 1), 0.0)
     best = dist.argmin(axis=1)
     return dist[np.arange(len(candidates)), best], best
 

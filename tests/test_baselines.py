@@ -32,9 +32,13 @@ def test_scan_context_of_a_scan_rotated_by_one_sector_matches_at_that_shift():
 def test_ring_key_is_invariant_to_yaw():
     from streetloc.scancontext import ring_key
 
-    pts = synthetic_scan()
-    turned = scan_context(_rot_z(pts, 2.0), 0.55)
-    np.testing.assert_allclose(ring_key(scan_context(pts, 0.55)), ring_key(turned), atol=0.05)
+    # The synthetic scan's azimuths lie on a 1° grid, on the 6° sector borders every sixth:
+    # half a degree off puts every point inside a sector.
+    pts = _rot_z(synthetic_scan(), math.radians(0.5))
+    key = ring_key(scan_context(pts, 0.55))
+    # Turned by a whole number of sectors the bins only roll: each ring's mean stays.
+    turned = ring_key(scan_context(_rot_z(pts, 7 * 2 * math.pi / 60), 0.55))
+    np.testing.assert_allclose(key, turned, atol=1e-9)
 
 
 @pytest.mark.parametrize("turned", [False, True])
@@ -51,3 +55,36 @@ def test_icp_recovers_a_known_offset(turned):
     assert abs(err) < math.radians(0.5)
     xy, yaw = refine_pose(np.array([10.0, 5.0]), math.pi / 2, rel)
     np.testing.assert_allclose(xy, [10.0 - dy, 5.0 + dx], atol=0.05)
+
+
+def test_ring_key_is_the_mean_of_each_rings_bins():
+    from streetloc.scancontext import ring_key
+
+    desc = np.zeros((3, 4))
+    desc[0] = [1.0, 0.0, 3.0, 0.0]  # two of four sectors occupied: mean 1.0, not 0.5
+    desc[2] = [2.0, 2.0, 2.0, 6.0]
+    np.testing.assert_array_equal(ring_key(desc), [1.0, 0.0, 3.0])
+
+
+def test_a_column_empty_on_one_side_is_skipped_not_scored():
+    query = np.array([[1.0, 0.0, 2.0], [1.0, 0.0, 0.0]])  # column 1 empty
+    cand = np.array([[1.0, 5.0, 0.0], [1.0, 5.0, 0.0]])  # column 2 empty
+    dist, shift = column_shift_distance(query, cand[None])
+    # Shift 0: only column 0 is non-empty in both, cosine 1 → distance 0 (an empty column
+    # scored as dissimilar would give 2/3, one counted as a match 1/3).
+    assert shift[0] == 0 and dist[0] == pytest.approx(0.0, abs=1e-12)
+    # Nothing in common at any shift: similarity 0, distance 1.
+    lone = np.zeros((2, 3))
+    lone[:, 1] = 1.0
+    dist, _ = column_shift_distance(lone, np.zeros((1, 2, 3)))
+    assert dist[0] == 1.0
+
+
+@pytest.mark.parametrize("k", [0, 1, 7, 59])
+def test_a_descriptor_rotated_by_k_sectors_matches_at_shift_k(k):
+    rng = np.random.default_rng(k)
+    desc = rng.uniform(0, 5, (20, 60)) * (rng.random((20, 60)) < 0.4)
+    # Query column j + k holds database column j: the scan seen turned by k sectors.
+    query = np.roll(desc, k, axis=1)
+    dist, shift = column_shift_distance(query, np.stack([np.roll(desc, 13, axis=0), desc]))
+    assert shift[1] == k and dist[1] == pytest.approx(0.0, abs=1e-12) and dist[0] > 0.05

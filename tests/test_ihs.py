@@ -50,3 +50,16 @@ def test_blend_weight_zero_is_the_input():
     depth = np.full((224, 224), 5.0)
     out = fuse_rgbd(rgb, depth, mode="blend", weight=0.0)
     assert np.abs(out.astype(int) - rgb).max() <= 1
+
+
+def test_closed_form_intensity_swap_equals_the_ihs_round_trip():
+    from streetloc.ihs import ihs_with_intensity
+
+    rng = np.random.default_rng(3)
+    rgb = rng.random((50_000, 3))  # float64: the round trip's own rounding stays far below the tolerance
+    rgb[:100] = rgb[:100, :1]  # greys
+    rgb[100:110] = 0.0  # black
+    intensity, hue, sat = rgb_to_ihs(rgb)
+    new_i = rng.random(len(rgb))
+    np.testing.assert_allclose(ihs_with_intensity(rgb, intensity, new_i), ihs_to_rgb(new_i, hue, sat),
+                               atol=1e-9)
