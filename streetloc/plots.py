@@ -70,7 +70,7 @@ def city_map_figure(layout: CityLayout, poses: dict[str, pd.DataFrame], path: Pa
 
 def lidar_top_view(ax: plt.Axes, points: np.ndarray, max_range: float) -> None:
     """Bird's-eye view of one scan in the sensor frame, coloured by height."""
-    order = np.argsort(points[:, 2])
+    order = np.argsort(points[:, 2], kind="stable")  # ties drawn in the same order everywhere
     ax.scatter(points[order, 0], points[order, 1], c=points[order, 2], s=0.4, cmap="viridis",
                vmin=-1.0, vmax=4.0)
     ax.plot([0], [0], "r^", ms=5)

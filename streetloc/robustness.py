@@ -26,7 +26,9 @@ the re-recorded or faulted sensors' frames and their images are written.
 The variants run in ``robustness.workers`` processes, the re-recorded ones
 first (they take longest); each variant runs wholly in one process, with
 single-process simulation and images and ``train.threads // workers`` torch
-threads, so its outputs do not depend on the number of workers.
+threads. Results are merged by variant name, so the order the pool finishes in does
+not matter; the torch thread count does (oneMKL's sums depend on it), and it follows
+from ``robustness.workers`` and ``train.threads``, both params.
 """
 
 from __future__ import annotations

@@ -325,6 +325,22 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     _run(["dvc", "status"], clone)
 
 
+def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Path):
+    """`dvc exp run -S localize.k=3` must not re-record, re-image or re-train: with only a
+    localize.* param changed, `dvc status` names no stage before localize."""
+    _run(["dvc", "repro"], clone)
+    original = (clone / "params.yaml").read_text()
+    data = yaml.safe_load(original)
+    data["localize"]["k"] = 3
+    try:
+        (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+        status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
+    finally:
+        (clone / "params.yaml").write_text(original)
+    assert "localize" in status
+    assert not {"simulate", "images", "train"} & set(status), status
+
+
 # What an AVX2-only x86-64 machine runs, emulated on this one: numpy's AVX-512 loops off,
 # oneMKL, oneDNN and ATen capped at AVX2. OPENBLAS_CORETYPE is left alone here (some
 # machines set it); scripts/check_blas_kernel.py varies it on the default params.
