@@ -4,6 +4,7 @@ stages:
     deps:
       - stages/simulate.py
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -38,6 +39,7 @@ stages:
       - stages/images.py
       - data/raw
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -60,6 +62,7 @@ stages:
       - stages/train.py
       - data/images
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -83,6 +86,7 @@ stages:
       - data/images
       - models
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -118,6 +122,7 @@ stages:
       - stages/evaluate.py
       - reports/queries
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -160,6 +165,7 @@ stages:
       - reports/queries
       - models
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -211,6 +217,7 @@ stages:
       - reports/metrics.json
       - reports/robustness
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py
@@ -235,6 +242,7 @@ stages:
       - reports/robustness.json
       - reports/benchmarks/knn_scaling.csv
       - streetloc/params.py
+      - streetloc/variants.py
       - streetloc/exactmath.py
       - streetloc/entry.py
       - streetloc/logs.py

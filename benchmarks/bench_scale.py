@@ -23,15 +23,14 @@ import sys
 
 CHILD = r"""
 import json, resource, sys, tempfile, time
-from dataclasses import replace
 from pathlib import Path
 from streetloc.drive import drive_street
 from streetloc.params import load_params
 from streetloc.world import generate_city, parts_near
 size, nx, ny = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 p = load_params("params.yaml")
-p = replace(p, world=replace(p.world, size_m=size, streets=nx + ny, streets_x=nx),
-            sim=replace(p.sim, max_time_per_street_s=10000.0))
+world = p.world.model_copy(update={"size_m": size, "streets": nx + ny, "streets_x": nx})
+p = p.model_copy(update={"world": world, "sim": p.sim.model_copy(update={"max_time_per_street_s": 10000.0})})
 t0 = time.perf_counter()
 city = generate_city(p.world)
 gen_s = time.perf_counter() - t0

@@ -18,7 +18,6 @@ import hashlib
 import statistics
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import pybullet as pb
@@ -104,7 +103,7 @@ def main() -> None:
         return
     times, digests = {}, {}
     for workers in (1, 2):
-        p = replace(params, sim=replace(params.sim, workers=workers))
+        p = params.model_copy(update={"sim": params.sim.model_copy(update={"workers": workers})})
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             simulate(p, Path(out))

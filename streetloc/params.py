@@ -2,386 +2,357 @@
 
 Every stage loads the whole file through :func:`load_params` before it writes
 anything. A problem (unknown key, wrong type, value out of range, unknown
-choice) raises :class:`ParamsError` whose message is one line naming the dotted
-key and what is allowed; :func:`load_params_or_exit` turns that into exit
-code 2.
+choice, keys that contradict each other) raises :class:`ParamsError` whose
+message is one line naming the dotted key, the value given and what is
+allowed; :func:`load_params_or_exit` turns that into exit code 2.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import sys
-import typing
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, get_args
 
 import yaml
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import ErrorDetails
 
 from streetloc.conditions import CONDITION_NAMES
+from streetloc.variants import variant_overrides
 
 
 class ParamsError(ValueError):
     """A params file that does not match the schema."""
 
 
-def _num(default: float, lo: float | None = None, hi: float | None = None, *,
-         lo_open: bool = False) -> Any:
-    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open})
+def _require(holds: Callable[[Any], object], wording: str) -> AfterValidator:
+    """A check on a parsed value; ``wording`` ends the error message."""
+    def check(value: Any) -> Any:
+        if not holds(value):
+            raise ValueError(wording)
+        return value
+    return AfterValidator(check)
 
 
-def _choice(default: str, choices: tuple[str, ...]) -> Any:
-    return field(default=default, metadata={"choices": choices})
+def _known_variant(name: str) -> str:
+    variant_overrides(name)  # its ValueError names the allowed forms
+    return name
 
 
-@dataclass(frozen=True)
-class WorldParams:
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
+# A (low, high) pair; `description` is the wording of the error for a list of another shape.
+Increasing = Annotated[tuple[float, float], Field(strict=False, description="a list of 2 numbers"),
+                       _require(lambda v: list(v) == sorted(v), "expected increasing values")]
+Variants = Annotated[tuple[Annotated[str, AfterValidator(_known_variant)], ...],
+                     Field(strict=False, min_length=1, description="a non-empty list of strings"),
+                     _require(lambda v: len(set(v)) == len(v), "expected distinct values")]
+
+
+class _Section(BaseModel):
+    """Frozen: stages and worker processes share params, a variant is a ``model_copy(update=...)``.
+    Closed: a misspelt key would silently keep its default. Strict: ``"4"`` or ``true`` is no number,
+    ``64.0`` no integer; lists are the one lax type (YAML has no tuples)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class WorldParams(_Section):
     """The procedural city (paper II-I: ~10,000 m², four streets)."""
 
-    seed: int = _num(0, 0, 2**31 - 1)
-    streets: int = _num(4, 2, 40)
+    seed: Seed = 0
+    streets: int = Field(4, ge=2, le=40)
     # Streets along x (the rest run along y); 0: half of them, rounded up. A 10 × 10
     # grid of about 1 km² is streets 20, streets_x 10, size_m 1000.
-    streets_x: int = _num(0, 0, 39)
-    size_m: float = _num(100.0, 30.0, 2000.0)
-    road_width_m: float = _num(9.0, 5.0, 20.0)
-    sidewalk_width_m: float = _num(3.0, 1.5, 8.0)
-    curb_height_m: float = _num(0.15, 0.0, 0.3)
-    building_height_m: tuple[float, float] = (6.0, 30.0)
-    buildings_per_100m: float = _num(9.0, 1.0, 20.0)
-    trees_per_100m: float = _num(7.0, 0.0, 30.0)
-    furniture_per_100m: float = _num(8.0, 0.0, 40.0)
-    parked_cars_per_100m: float = _num(4.0, 0.0, 15.0)
-    roadway_obstacles_per_100m: float = _num(6.0, 0.0, 15.0)
+    streets_x: int = Field(0, ge=0, le=39)
+    size_m: float = Field(100.0, ge=30.0, le=2000.0)
+    road_width_m: float = Field(9.0, ge=5.0, le=20.0)
+    sidewalk_width_m: float = Field(3.0, ge=1.5, le=8.0)
+    curb_height_m: float = Field(0.15, ge=0.0, le=0.3)
+    building_height_m: Increasing = (6.0, 30.0)
+    buildings_per_100m: float = Field(9.0, ge=1.0, le=20.0)
+    trees_per_100m: float = Field(7.0, ge=0.0, le=30.0)
+    furniture_per_100m: float = Field(8.0, ge=0.0, le=40.0)
+    parked_cars_per_100m: float = Field(4.0, ge=0.0, le=15.0)
+    roadway_obstacles_per_100m: float = Field(6.0, ge=0.0, le=15.0)
     # Lateral positions (street frame, metres, left of the centreline positive)
     # where obstacles stand on the roadway; the drives' lines pass beside them.
-    roadway_obstacle_lateral_m: tuple[float, float] = (-1.0, 2.1)
-    texture_px: int = _num(128, 16, 1024)
+    roadway_obstacle_lateral_m: Increasing = (-1.0, 2.1)
+    texture_px: int = Field(128, ge=16, le=1024)
 
 
-@dataclass(frozen=True)
-class RobotParams:
+class RobotParams(_Section):
     """The 4-wheel skid-steer robot (paper II-G, Fig. 2)."""
 
-    body_length_m: float = _num(0.8, 0.2, 3.0)
-    body_width_m: float = _num(0.5, 0.2, 2.0)
-    body_height_m: float = _num(0.2, 0.05, 1.0)
-    body_mass_kg: float = _num(20.0, 1.0, 500.0)
-    wheel_radius_m: float = _num(0.15, 0.03, 0.6)
-    wheel_width_m: float = _num(0.1, 0.02, 0.5)
-    wheel_mass_kg: float = _num(1.5, 0.1, 50.0)
-    wheel_friction: float = _num(1.0, 0.1, 3.0)
-    motor_force_nm: float = _num(60.0, 1.0, 1000.0)
+    body_length_m: float = Field(0.8, ge=0.2, le=3.0)
+    body_width_m: float = Field(0.5, ge=0.2, le=2.0)
+    body_height_m: float = Field(0.2, ge=0.05, le=1.0)
+    body_mass_kg: float = Field(20.0, ge=1.0, le=500.0)
+    wheel_radius_m: float = Field(0.15, ge=0.03, le=0.6)
+    wheel_width_m: float = Field(0.1, ge=0.02, le=0.5)
+    wheel_mass_kg: float = Field(1.5, ge=0.1, le=50.0)
+    wheel_friction: float = Field(1.0, ge=0.1, le=3.0)
+    motor_force_nm: float = Field(60.0, ge=1.0, le=1000.0)
 
 
-@dataclass(frozen=True)
-class LidarParams:
+class LidarParams(_Section):
     """A 360° multi-beam LiDAR on a mast (default: VLP-16-like)."""
 
-    beams: int = _num(16, 1, 128)
-    elevation_deg: tuple[float, float] = (-15.0, 15.0)
-    azimuth_steps: int = _num(360, 8, 4096)
-    min_range_m: float = _num(0.1, 0.0, 10.0)
-    max_range_m: float = _num(30.0, 1.0, 200.0)
-    rate_hz: float = _num(10.0, 1.0, 100.0)
-    mount_height_m: float = _num(0.3, 0.05, 2.0)
-    num_threads: int = _num(1, 0, 64)
+    beams: int = Field(16, ge=1, le=128)
+    elevation_deg: Increasing = (-15.0, 15.0)
+    azimuth_steps: int = Field(360, ge=8, le=4096)
+    min_range_m: float = Field(0.1, ge=0.0, le=10.0)
+    max_range_m: float = Field(30.0, ge=1.0, le=200.0)
+    rate_hz: float = Field(10.0, ge=1.0, le=100.0)
+    mount_height_m: float = Field(0.3, ge=0.05, le=2.0)
+    num_threads: int = Field(1, ge=0, le=64)
 
 
-@dataclass(frozen=True)
-class CameraParams:
+class CameraParams(_Section):
     """A Kinect-like RGB-D camera at the robot's front."""
 
-    width_px: int = _num(224, 16, 1024)
-    height_px: int = _num(224, 16, 1024)
-    hfov_deg: float = _num(57.0, 10.0, 170.0)
-    near_m: float = _num(0.05, 0.001, 5.0)
-    far_m: float = _num(80.0, 1.0, 1000.0)
-    depth_min_m: float = _num(0.4, 0.0, 50.0)
-    depth_max_m: float = _num(40.0, 0.5, 65.0)
-    mount_height_m: float = _num(0.15, 0.0, 2.0)
+    width_px: int = Field(224, ge=16, le=1024)
+    height_px: int = Field(224, ge=16, le=1024)
+    hfov_deg: float = Field(57.0, ge=10.0, le=170.0)
+    near_m: float = Field(0.05, ge=0.001, le=5.0)
+    far_m: float = Field(80.0, ge=1.0, le=1000.0)
+    depth_min_m: float = Field(0.4, ge=0.0, le=50.0)
+    depth_max_m: float = Field(40.0, ge=0.5, le=65.0)
+    mount_height_m: float = Field(0.15, ge=0.0, le=2.0)
     shadows: bool = True
 
 
-@dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(_Section):
     """Braitenberg 3b avoidance blended with street-line following (II-H)."""
 
-    cruise_speed_mps: float = _num(1.5, 0.1, 5.0)
-    threshold_m: float = _num(1.0, 0.2, 5.0)
-    avoid_gain: float = _num(40.0, 0.0, 500.0)
-    fade_gain: float = _num(50.0, 0.0, 1000.0)
-    brake_gain: float = _num(0.6, 0.0, 1.0)
-    line_gain_lateral: float = _num(0.8, 0.0, 20.0)
-    line_gain_heading: float = _num(2.0, 0.0, 20.0)
-    max_turn_rate_rps: float = _num(1.5, 0.1, 10.0)
-    control_azimuth_steps: int = _num(120, 8, 3600)
+    cruise_speed_mps: float = Field(1.5, ge=0.1, le=5.0)
+    threshold_m: float = Field(1.0, ge=0.2, le=5.0)
+    avoid_gain: float = Field(40.0, ge=0.0, le=500.0)
+    fade_gain: float = Field(50.0, ge=0.0, le=1000.0)
+    brake_gain: float = Field(0.6, ge=0.0, le=1.0)
+    line_gain_lateral: float = Field(0.8, ge=0.0, le=20.0)
+    line_gain_heading: float = Field(2.0, ge=0.0, le=20.0)
+    max_turn_rate_rps: float = Field(1.5, ge=0.1, le=10.0)
+    control_azimuth_steps: int = Field(120, ge=8, le=3600)
     # A control return counts only when a neighbouring ray confirms it within this gap
     # (rain drops and speckle are single rays); 0 turns the check off.
-    support_gap_m: float = _num(0.15, 0.0, 2.0)
+    support_gap_m: float = Field(0.15, ge=0.0, le=2.0)
     # Skid-steer wheels slip sideways while turning; the effective track is
     # wider than the geometric one.
-    track_slip_factor: float = _num(3.0, 1.0, 6.0)
+    track_slip_factor: float = Field(3.0, ge=1.0, le=6.0)
 
 
-@dataclass(frozen=True)
-class DriveParams:
+class DriveParams(_Section):
     """One recorded drive (paper II-J)."""
 
-    condition: str = _choice("clear", CONDITION_NAMES)
-    spacing_m: float = _num(0.5, 0.0, 20.0, lo_open=True)
-    phase: float = _num(0.0, 0.0, 1.0)
-    lateral_offset_m: float = _num(0.0, -4.0, 4.0)
-    speed_scale: float = _num(1.0, 0.2, 3.0)
-    direction: str = _choice("forward", ("forward", "reverse", "alternate"))
-    start_margin_m: float = _num(1.0, 0.0, 20.0)
-    seed: int = _num(0, 0, 2**31 - 1)
+    condition: Literal[CONDITION_NAMES] = "clear"
+    spacing_m: float = Field(0.5, gt=0.0, le=20.0)
+    phase: float = Field(0.0, ge=0.0, le=1.0)
+    lateral_offset_m: float = Field(0.0, ge=-4.0, le=4.0)
+    speed_scale: float = Field(1.0, ge=0.2, le=3.0)
+    direction: Literal["forward", "reverse", "alternate"] = "forward"
+    start_margin_m: float = Field(1.0, ge=0.0, le=20.0)
+    seed: Seed = 0
     # Sensor faults, on top of the condition (robustness sweeps).
-    lidar_dropout: float = _num(0.0, 0.0, 0.99)
-    lidar_range_sigma_m: float = _num(0.0, 0.0, 1.0)
-    camera_exposure: float = _num(1.0, 0.0, 10.0, lo_open=True)
+    lidar_dropout: float = Field(0.0, ge=0.0, le=0.99)
+    lidar_range_sigma_m: float = Field(0.0, ge=0.0, le=1.0)
+    camera_exposure: float = Field(1.0, gt=0.0, le=10.0)
     camera_blackout: bool = False
 
 
-def _default_query() -> DriveParams:
-    return DriveParams(phase=0.5, lateral_offset_m=1.0, speed_scale=0.9,
-                       direction="alternate", start_margin_m=1.5, seed=1)
+class DrivesParams(_Section):
+    """The map drive and the query drive: the query takes another line, phase, speed and direction."""
+
+    map: DriveParams = DriveParams()
+    query: DriveParams = DriveParams(phase=0.5, lateral_offset_m=1.0, speed_scale=0.9,
+                                     direction="alternate", start_margin_m=1.5, seed=1)
 
 
-@dataclass(frozen=True)
-class DrivesParams:
-    map: DriveParams = field(default_factory=DriveParams)
-    query: DriveParams = field(default_factory=_default_query)
-
-
-@dataclass(frozen=True)
-class SimParams:
+class SimParams(_Section):
     """Physics and execution settings of the ``simulate`` stage."""
 
-    timestep_s: float = _num(1.0 / 120.0, 1e-4, 0.05)
-    solver_iterations: int = _num(10, 1, 200)
-    workers: int = _num(2, 1, 64)
-    max_time_per_street_s: float = _num(400.0, 10.0, 10000.0)
+    timestep_s: float = Field(1.0 / 120.0, ge=1e-4, le=0.05)
+    solver_iterations: int = Field(10, ge=1, le=200)
+    workers: int = Field(2, ge=1, le=64)
+    max_time_per_street_s: float = Field(400.0, ge=10.0, le=10000.0)
 
 
-@dataclass(frozen=True)
-class ImagesParams:
+class ImagesParams(_Section):
     """The ``images`` stage: PCA 2.5D images, IHS fusion, depth-to-2.5D (paper II-A, II-B)."""
 
-    axes: str = _choice("heading", ("heading", "pca"))
-    extent_m: float = _num(20.0, 2.0, 100.0)
-    height_max_m: float = _num(8.0, 0.5, 50.0)
-    density_max: int = _num(8, 1, 255)
-    ground_band_m: float = _num(0.25, 0.02, 2.0)
-    ground_clearance_m: float = _num(0.05, 0.0, 1.0)
+    axes: Literal["heading", "pca"] = "heading"
+    extent_m: float = Field(20.0, ge=2.0, le=100.0)
+    height_max_m: float = Field(8.0, ge=0.5, le=50.0)
+    density_max: int = Field(8, ge=1, le=255)
+    ground_band_m: float = Field(0.25, ge=0.02, le=2.0)
+    ground_clearance_m: float = Field(0.05, ge=0.0, le=1.0)
     noise_filter: bool = True
-    noise_min_radius_m: float = _num(0.5, 0.01, 10.0)
-    noise_spacing_factor: float = _num(6.0, 0.5, 100.0)
-    noise_min_close: int = _num(2, 1, 8)
-    noise_residual_factor: float = _num(3.0, 0.1, 100.0)
-    fusion_mode: str = _choice("replace", ("replace", "blend"))
-    fusion_weight: float = _num(1.0, 0.0, 1.0)
-    depth_stride: int = _num(2, 1, 16)
+    noise_min_radius_m: float = Field(0.5, ge=0.01, le=10.0)
+    noise_spacing_factor: float = Field(6.0, ge=0.5, le=100.0)
+    noise_min_close: int = Field(2, ge=1, le=8)
+    noise_residual_factor: float = Field(3.0, ge=0.1, le=100.0)
+    fusion_mode: Literal["replace", "blend"] = "replace"
+    fusion_weight: float = Field(1.0, ge=0.0, le=1.0)
+    depth_stride: int = Field(2, ge=1, le=16)
     # Extinction (1/m) of the thinned LiDAR views (lidar25d_thinned: the scan as fog
     # would thin it); 0: none are made.
-    thinned_beta: float = _num(0.015, 0.0, 1.0)
-    workers: int = _num(2, 1, 64)
+    thinned_beta: float = Field(0.015, ge=0.0, le=1.0)
+    workers: int = Field(2, ge=1, le=64)
 
 
-@dataclass(frozen=True)
-class TrainParams:
+class TrainParams(_Section):
     """The ``train`` stage: the Table I CNN (paper II-K)."""
 
-    epochs: int = _num(4, 1, 1000)
-    batch_size: int = _num(128, 1, 4096)
-    learning_rate: float = _num(3e-4, 0.0, 10.0, lo_open=True)
-    momentum: float = _num(0.9, 0.0, 1.0)
-    labels: str = _choice("street", ("street", "place"))
-    place_m: float = _num(10.0, 0.5, 1000.0)
-    seed: int = _num(0, 0, 2**31 - 1)
-    threads: int = _num(2, 1, 64)
-    split_train_fraction: float = _num(0.7, 0.05, 0.95)
-    split_seed: int = _num(0, 0, 2**31 - 1)
+    epochs: int = Field(4, ge=1, le=1000)
+    batch_size: int = Field(128, ge=1, le=4096)
+    learning_rate: float = Field(3e-4, gt=0.0, le=10.0)
+    momentum: float = Field(0.9, ge=0.0, le=1.0)
+    labels: Literal["street", "place"] = "street"
+    place_m: float = Field(10.0, ge=0.5, le=1000.0)
+    seed: Seed = 0
+    threads: int = Field(2, ge=1, le=64)
+    split_train_fraction: float = Field(0.7, ge=0.05, le=0.95)
+    split_seed: Seed = 0
 
 
-@dataclass(frozen=True)
-class LocalizeParams:
+class LocalizeParams(_Section):
     """The ``localize`` stage: CNN features + K-NN (paper II-D, eq. 8)."""
 
-    feature_layer: str = _choice("pool2", ("pool2", "fc"))
-    k: int = _num(1, 1, 100)
+    feature_layer: Literal["pool2", "fc"] = "pool2"
+    k: int = Field(1, ge=1, le=100)
     rotate_database: bool = True
     # The `lidar` database also holds each map view thinned as fog thins it
     # (images.thinned_beta), so that a query in fog finds its place.
     thinned_views: bool = True
-    pca_dims: int = _num(128, 0, 6272)
-    batch_size: int = _num(16, 1, 4096)
+    pca_dims: int = Field(128, ge=0, le=6272)
+    batch_size: int = Field(16, ge=1, le=4096)
     # The K-NN search structure (streetloc/knn.py): brute force is the exact reference.
-    index: str = _choice("brute", ("brute", "kdtree", "hnsw"))
-    hnsw_m: int = _num(32, 4, 128)
-    hnsw_ef_construction: int = _num(80, 8, 1024)
-    hnsw_ef_search: int = _num(64, 1, 4096)
+    index: Literal["brute", "kdtree", "hnsw"] = "brute"
+    hnsw_m: int = Field(32, ge=4, le=128)
+    hnsw_ef_construction: int = Field(80, ge=8, le=1024)
+    hnsw_ef_search: int = Field(64, ge=1, le=4096)
 
 
-@dataclass(frozen=True)
-class RobustnessParams:
-    """Query-drive variants swept by the ``robustness`` stage (names: see streetloc/robustness.py)."""
+class RobustnessParams(_Section):
+    """Query-drive variants swept by the ``robustness`` stage (names: see streetloc/variants.py)."""
 
-    variants: tuple[str, ...] = ("rain", "fog", "dusk", "night", "dropout_10", "dropout_25", "dropout_50",
-                                 "noise_2cm", "noise_5cm", "noise_10cm", "exposure_x0.25", "exposure_x0.5",
-                                 "exposure_x2", "blackout")
-    workers: int = _num(2, 1, 16)  # processes; each variant runs wholly in one
-
-
-@dataclass(frozen=True)
-class Params:
-    world: WorldParams = field(default_factory=WorldParams)
-    robot: RobotParams = field(default_factory=RobotParams)
-    lidar: LidarParams = field(default_factory=LidarParams)
-    camera: CameraParams = field(default_factory=CameraParams)
-    controller: ControllerParams = field(default_factory=ControllerParams)
-    drives: DrivesParams = field(default_factory=DrivesParams)
-    sim: SimParams = field(default_factory=SimParams)
-    images: ImagesParams = field(default_factory=ImagesParams)
-    train: TrainParams = field(default_factory=TrainParams)
-    localize: LocalizeParams = field(default_factory=LocalizeParams)
-    robustness: RobustnessParams = field(default_factory=RobustnessParams)
+    variants: Variants = ("rain", "fog", "dusk", "night", "dropout_10", "dropout_25", "dropout_50",
+                          "noise_2cm", "noise_5cm", "noise_10cm", "exposure_x0.25", "exposure_x0.5",
+                          "exposure_x2", "blackout")
+    workers: int = Field(2, ge=1, le=16)  # processes; each variant runs wholly in one
 
 
-def _type_name(tp: Any, plural: bool = False) -> str:
-    if typing.get_origin(tp) is tuple:
-        args = typing.get_args(tp)
-        return f"a list of {len(args)} {_type_name(args[0], plural=True)}"
-    if plural:
-        return {int: "integers", float: "numbers", bool: "booleans", str: "strings"}.get(tp, str(tp))
-    return {int: "an integer", float: "a number", bool: "true/false", str: "a string"}.get(
-        tp, getattr(tp, "__name__", str(tp)))
+class Params(_Section):
+    """The whole of ``params.yaml``, one section per key."""
 
+    world: WorldParams = WorldParams()
+    robot: RobotParams = RobotParams()
+    lidar: LidarParams = LidarParams()
+    camera: CameraParams = CameraParams()
+    controller: ControllerParams = ControllerParams()
+    drives: DrivesParams = DrivesParams()
+    sim: SimParams = SimParams()
+    images: ImagesParams = ImagesParams()
+    train: TrainParams = TrainParams()
+    localize: LocalizeParams = LocalizeParams()
+    robustness: RobustnessParams = RobustnessParams()
 
-def _check_scalar(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
-    if tp is bool:
-        ok = isinstance(value, bool)
-    elif tp is int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
-    elif tp is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    elif tp is str:
-        ok = isinstance(value, str)
-    else:  # pragma: no cover - schema error, not user error
-        raise TypeError(f"unsupported schema type {tp!r} for {key}")
-    choices = meta.get("choices")
-    if not ok:
-        allowed = f"one of {', '.join(choices)}" if choices else _type_name(tp)
-        raise ParamsError(f"{key}: got {value!r}, expected {allowed}")
-    if choices and value not in choices:
-        raise ParamsError(f"{key}: got {value!r}, expected one of {', '.join(choices)}")
-    lo, hi = meta.get("lo"), meta.get("hi")
-    if lo is not None or hi is not None:
-        below = lo is not None and (value <= lo if meta.get("lo_open") else value < lo)
-        above = hi is not None and value > hi
-        if below or above:
-            left = "(" if meta.get("lo_open") else "["
-            raise ParamsError(f"{key}: got {value!r}, allowed range {left}{lo}, {hi}]")
-    return float(value) if tp is float else value
-
-
-def _build(cls: type, data: Any, prefix: str) -> Any:
-    if not isinstance(data, dict):
-        raise ParamsError(f"{prefix or 'params'}: expected a mapping of keys, got {data!r}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    for key in data:
-        if key not in fields:
-            raise ParamsError(f"{prefix}{key}: unknown key (got {data[key]!r}), allowed keys under "
-                              f"'{prefix.rstrip('.') or 'top level'}': {', '.join(fields)}")
-    kwargs: dict[str, Any] = {}
-    for name, f in fields.items():
-        if name not in data:
-            continue
-        key, value, tp = prefix + name, data[name], hints[name]
-        if dataclasses.is_dataclass(tp):
-            kwargs[name] = _build(tp, value, key + ".")
-        elif typing.get_origin(tp) is tuple and typing.get_args(tp)[-1] is Ellipsis:
-            item = typing.get_args(tp)[0]
-            if not isinstance(value, list) or not value:
-                raise ParamsError(f"{key}: got {value!r}, expected a non-empty list of "
-                                  f"{_type_name(item, plural=True)}")
-            kwargs[name] = tuple(_check_scalar(f"{key}[{i}]", v, item, {}) for i, v in enumerate(value))
-            if len(set(kwargs[name])) != len(value):
-                raise ParamsError(f"{key}: got {value!r}, expected distinct values")
-        elif typing.get_origin(tp) is tuple:
-            args = typing.get_args(tp)
-            if not isinstance(value, list) or len(value) != len(args):
-                raise ParamsError(f"{key}: got {value!r}, expected {_type_name(tp)}")
-            items = tuple(_check_scalar(f"{key}[{i}]", v, a, {}) for i, (v, a) in
-                          enumerate(zip(value, args)))
-            if list(items) != sorted(items):
-                raise ParamsError(f"{key}: got {value!r}, expected increasing values")
-            kwargs[name] = items
-        else:
-            kwargs[name] = _check_scalar(key, value, tp, dict(f.metadata))
-    return cls(**kwargs)
-
-
-def _check_consistency(p: Params) -> None:
-    from streetloc.robustness import variant_overrides
-
-    for i, name in enumerate(p.robustness.variants):
-        try:
-            variant_overrides(name)
-        except ValueError as exc:
-            raise ParamsError(f"robustness.variants[{i}]: got {name!r}, {exc}") from None
-    w, c, lidar = p.world, p.camera, p.lidar
-    if w.streets_x >= w.streets:
-        raise ParamsError(f"world.streets_x: got {w.streets_x}, expected 0 (half) or fewer than "
-                          f"world.streets ({w.streets})")
-    n_x = w.streets_x or -(-w.streets // 2)
-    block = w.size_m / (max(n_x, w.streets - n_x) + 1) - w.road_width_m - 2 * w.sidewalk_width_m
-    if block < 2.0:
-        raise ParamsError(f"world.size_m: got {w.size_m}, too small for {n_x} × {w.streets - n_x} "
-                          f"streets: blocks of {block:.1f} m between the sidewalks, at least 2 m allowed")
-    if p.localize.thinned_views and p.images.thinned_beta <= 0:
-        raise ParamsError("localize.thinned_views: got true, needs the thinned images: "
-                          f"images.thinned_beta > 0 (got {p.images.thinned_beta})")
-    if c.depth_min_m >= c.depth_max_m:
-        raise ParamsError(f"camera.depth_min_m: got {c.depth_min_m}, must be below camera.depth_max_m "
-                          f"({c.depth_max_m})")
-    if c.near_m >= c.far_m or c.depth_max_m > c.far_m:
-        raise ParamsError(f"camera.far_m: got {c.far_m}, must exceed camera.near_m ({c.near_m}) and "
-                          f"camera.depth_max_m ({c.depth_max_m})")
-    if lidar.min_range_m >= lidar.max_range_m:
-        raise ParamsError(f"lidar.min_range_m: got {lidar.min_range_m}, must be below lidar.max_range_m "
-                          f"({lidar.max_range_m})")
-    if lidar.beams * lidar.azimuth_steps > 16383:
-        raise ParamsError(f"lidar.beams: got {lidar.beams}, beams × azimuth_steps "
-                          f"({lidar.azimuth_steps}) must be ≤ 16383 (one rayTestBatch call)")
-    for side in w.roadway_obstacle_lateral_m:
-        if abs(side) > w.road_width_m / 2 - 0.5:
+    @model_validator(mode="after")
+    def _check_consistency(self) -> Params:
+        """Rules across keys; they run once every key is valid on its own."""
+        w, c, lidar = self.world, self.camera, self.lidar
+        if w.streets_x >= w.streets:
+            raise ParamsError(f"world.streets_x: got {w.streets_x}, expected 0 (half) or fewer than "
+                              f"world.streets ({w.streets})")
+        n_x = w.streets_x or -(-w.streets // 2)
+        block = w.size_m / (max(n_x, w.streets - n_x) + 1) - w.road_width_m - 2 * w.sidewalk_width_m
+        if block < 2.0:
+            raise ParamsError(f"world.size_m: got {w.size_m}, too small for {n_x} × {w.streets - n_x} "
+                              f"streets: blocks of {block:.1f} m between the sidewalks, at least 2 m allowed")
+        if self.localize.thinned_views and self.images.thinned_beta <= 0:
+            raise ParamsError("localize.thinned_views: got true, needs the thinned images: "
+                              f"images.thinned_beta > 0 (got {self.images.thinned_beta})")
+        if c.depth_min_m >= c.depth_max_m:
+            raise ParamsError(f"camera.depth_min_m: got {c.depth_min_m}, must be below camera.depth_max_m "
+                              f"({c.depth_max_m})")
+        if c.near_m >= c.far_m or c.depth_max_m > c.far_m:
+            raise ParamsError(f"camera.far_m: got {c.far_m}, must exceed camera.near_m ({c.near_m}) and "
+                              f"camera.depth_max_m ({c.depth_max_m})")
+        if lidar.min_range_m >= lidar.max_range_m:
+            raise ParamsError(f"lidar.min_range_m: got {lidar.min_range_m}, must be below "
+                              f"lidar.max_range_m ({lidar.max_range_m})")
+        if lidar.beams * lidar.azimuth_steps > 16383:
+            raise ParamsError(f"lidar.beams: got {lidar.beams}, beams × azimuth_steps "
+                              f"({lidar.azimuth_steps}) must be ≤ 16383 (one rayTestBatch call)")
+        if any(abs(side) > w.road_width_m / 2 - 0.5 for side in w.roadway_obstacle_lateral_m):
             raise ParamsError(f"world.roadway_obstacle_lateral_m: got {list(w.roadway_obstacle_lateral_m)}, "
                               f"must lie inside the roadway, |value| ≤ {w.road_width_m / 2 - 0.5}")
-    for name in ("map", "query"):
-        d: DriveParams = getattr(p.drives, name)
-        if abs(d.lateral_offset_m) > w.road_width_m / 2 - 1.0:
-            raise ParamsError(f"drives.{name}.lateral_offset_m: got {d.lateral_offset_m}, must keep the "
-                              f"robot on the roadway, |value| ≤ {w.road_width_m / 2 - 1.0}")
+        for name, d in (("map", self.drives.map), ("query", self.drives.query)):
+            if abs(d.lateral_offset_m) > w.road_width_m / 2 - 1.0:
+                raise ParamsError(f"drives.{name}.lateral_offset_m: got {d.lateral_offset_m}, must keep "
+                                  f"the robot on the roadway, |value| ≤ {w.road_width_m / 2 - 1.0}")
+        return self
 
 
-def params_from_dict(data: dict[str, Any]) -> Params:
-    """Validate a parsed params mapping and return the typed :class:`Params`."""
-    params = _build(Params, data if data is not None else {}, "")
-    _check_consistency(params)
-    return params
+_TYPE_WORDS = {"int_type": "an integer", "float_type": "a number", "bool_type": "true/false",
+               "string_type": "a string", "model_type": "a mapping of keys"}
+
+
+def _section(keys: tuple[str | int, ...]) -> type[BaseModel]:
+    """The section that the keys lead to; none: the top level."""
+    section: type[BaseModel] = Params
+    for key in keys:
+        section = section.model_fields[str(key)].annotation
+    return section
+
+
+def _dotted(loc: tuple[str | int, ...]) -> str:
+    return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")
+
+
+def _one_line(err: ErrorDetails) -> str:
+    """pydantic's error as ``<dotted key>: got <value>, <rule>``, in the words of the schema."""
+    kind, ctx = err["type"], err.get("ctx", {})
+    if isinstance(ctx.get("error"), ParamsError):  # a cross-key rule: its message is complete
+        return str(ctx["error"])
+    loc = err["loc"][:-1] if kind == "missing" else err["loc"]  # a pair too short: name the pair
+    if kind in ("extra_forbidden", "invalid_key"):  # invalid_key: not a string (YAML's `1:` or `yes:`)
+        parent, name = _dotted(loc[:-1]), loc[-1] if kind == "extra_forbidden" else err["input"]
+        given = f" (got {err['input']!r})" if kind == "extra_forbidden" else ""
+        return (f"{parent + '.' if parent else ''}{name}: unknown key{given}, allowed keys under "
+                f"'{parent or 'top level'}': {', '.join(_section(loc[:-1]).model_fields)}")
+    keys = tuple(p for p in loc if isinstance(p, str))  # a list item: its list's field
+    info = _section(keys[:-1]).model_fields[keys[-1]] if keys else None
+    if kind in ("greater_than", "greater_than_equal", "less_than_equal") and info is not None:
+        bounds = {k: getattr(m, k) for m in info.metadata for k in ("gt", "ge", "le") if hasattr(m, k)}
+        left = "(" if "gt" in bounds else "["
+        rule = f"allowed range {left}{bounds.get('gt', bounds.get('ge'))}, {bounds.get('le')}]"
+    elif kind == "literal_error" and info is not None:
+        rule = f"expected one of {', '.join(get_args(info.annotation))}"
+    elif kind in ("missing", "too_short", "too_long", "tuple_type") and info is not None:
+        rule = f"expected {info.description}"
+    elif kind == "value_error":
+        rule = str(ctx["error"])
+    else:
+        rule = f"expected {_TYPE_WORDS[kind]}" if kind in _TYPE_WORDS else err["msg"]
+    return f"{_dotted(loc) or 'params'}: got {err['input']!r}, {rule}"
+
+
+def params_from_dict(data: dict[str, Any] | None) -> Params:
+    """Validate a parsed params mapping (None: all defaults) and return the typed :class:`Params`."""
+    try:
+        return Params.model_validate({} if data is None else data)
+    except ValidationError as exc:
+        raise ParamsError(_one_line(exc.errors(include_url=False)[0])) from None
 
 
 def load_params(path: str | Path = "params.yaml") -> Params:
     """Read and validate a params file; raises :class:`ParamsError`."""
     path = Path(path)
     try:
-        text = path.read_text()
+        data = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ParamsError(f"{path}: cannot read params file ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ParamsError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
     return params_from_dict(data)
@@ -396,12 +367,6 @@ def load_params_or_exit(path: str | Path = "params.yaml") -> Params:
         raise SystemExit(2) from None
 
 
-def params_to_dict(params: Any) -> dict[str, Any]:
-    """Plain-YAML view of a params dataclass (tuples become lists)."""
-    def plain(v: Any) -> Any:
-        if isinstance(v, tuple):
-            return [plain(x) for x in v]
-        if isinstance(v, dict):
-            return {k: plain(x) for k, x in v.items()}
-        return v
-    return plain(dataclasses.asdict(params))
+def params_to_dict(params: BaseModel) -> dict[str, Any]:
+    """Plain-YAML view of params or a section (tuples become lists), as stored outputs record it."""
+    return params.model_dump(mode="json")

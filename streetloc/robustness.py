@@ -1,12 +1,7 @@
 """Robustness sweeps: the query drive under another condition or with a sensor fault.
 
-Variant names (``robustness.variants``):
-
-* a condition: ``clear``, ``rain``, ``fog``, ``dusk``, ``night``;
-* ``dropout_<percent>``: that share of LiDAR returns lost on top of the condition's;
-* ``noise_<n>cm``: LiDAR range noise σ of n cm on top of the condition's;
-* ``exposure_x<factor>``: the camera's exposure multiplied by the factor;
-* ``blackout``: the camera delivers black images and no depth.
+Variant names (``robustness.variants``) and what each changes: :mod:`streetloc.variants`
+(a condition, ``dropout_<percent>``, ``noise_<n>cm``, ``exposure_x<factor>``, ``blackout``).
 
 Each variant localizes a query drive (same route, seed and everything else)
 against the unchanged clear map with the models of the ``drives`` protocol:
@@ -34,30 +29,12 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from streetloc.variants import variant_overrides
+
 log = logging.getLogger("streetloc.robustness")
-
-CONDITION_VARIANTS = ("clear", "rain", "fog", "dusk", "night")
-
-
-def variant_overrides(name: str) -> dict:
-    """The ``drives.query`` fields a variant changes; ValueError for an unknown name."""
-    if name in CONDITION_VARIANTS:
-        return {"condition": name}
-    if name == "blackout":
-        return {"camera_blackout": True}
-    if m := re.fullmatch(r"dropout_(\d{1,2})", name):
-        return {"lidar_dropout": int(m.group(1)) / 100.0}
-    if m := re.fullmatch(r"noise_(\d{1,2})cm", name):
-        return {"lidar_range_sigma_m": int(m.group(1)) / 100.0}
-    if m := re.fullmatch(r"exposure_x(\d+(?:\.\d+)?)", name):
-        if float(m.group(1)) > 0:
-            return {"camera_exposure": float(m.group(1))}
-    raise ValueError(f"unknown variant {name!r}; allowed: {', '.join(CONDITION_VARIANTS)}, "
-                     "dropout_<percent>, noise_<n>cm, exposure_x<factor>, blackout")
 
 
 def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, index_dir, queries_dir,
@@ -67,7 +44,6 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
     write the metrics (same keys as ``metrics.json``)."""
     import json
     import shutil
-    from dataclasses import replace
 
     import pandas as pd
 
@@ -81,8 +57,8 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
     from streetloc.train import read_index
 
     overrides = variant_overrides(name)
-    query = replace(params.drives.query, **overrides)
-    variant = replace(params, drives=replace(params.drives, query=query))
+    query = params.drives.query.model_copy(update=overrides)
+    variant = params.model_copy(update={"drives": params.drives.model_copy(update={"query": query})})
     set_deterministic(params.train.seed, params.train.threads)
     clear_raw = raw_dir / "query"
     for path in [raw_dir / "map" / "sensors.json", clear_raw / "poses.csv"]:
@@ -146,15 +122,15 @@ def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Pa
     """Every variant of ``robustness.variants``: ``data_out/<variant>/`` (its recordings, images
     and ``modes.json``) and ``reports_out/<variant>.json`` (its metrics), both replaced
     atomically as a whole."""
-    from dataclasses import replace
-
     from tqdm import tqdm
 
     from streetloc.io import atomic_dir
 
     workers = min(params.robustness.workers, len(params.robustness.variants))
-    inner = replace(params, sim=replace(params.sim, workers=1), images=replace(params.images, workers=1),
-                    train=replace(params.train, threads=max(1, params.train.threads // workers)))
+    inner = params.model_copy(update={
+        "sim": params.sim.model_copy(update={"workers": 1}),
+        "images": params.images.model_copy(update={"workers": 1}),
+        "train": params.train.model_copy(update={"threads": max(1, params.train.threads // workers)})})
     # Re-recorded variants first: they take longest, and the pool then ends evenly.
     order = sorted(params.robustness.variants, key=lambda v: "condition" not in variant_overrides(v))
     with atomic_dir(data_out) as tmp_data, atomic_dir(reports_out) as tmp_reports:

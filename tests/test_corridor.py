@@ -4,7 +4,6 @@ sensors see, and how many bodies a long street keeps."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
@@ -28,9 +27,9 @@ REACH_M, SLACK_M = 101.0, 0.7  # the default sensors' reach and offset
 
 def city_params(smoke: Params, size_m: float, streets: int, **camera) -> Params:
     """The smoke config on a bigger city (streets along x first), small facade textures."""
-    return replace(smoke, world=replace(smoke.world, size_m=size_m, streets=streets, streets_x=streets // 2,
-                                        texture_px=16),
-                   camera=replace(smoke.camera, **camera))
+    world = smoke.world.model_copy(update={"size_m": size_m, "streets": streets, "streets_x": streets // 2,
+                                           "texture_px": 16})
+    return smoke.model_copy(update={"world": world, "camera": smoke.camera.model_copy(update=camera)})
 
 
 def test_facades_made_on_access_equal_those_made_at_once():
@@ -116,8 +115,9 @@ def test_a_drive_streams_its_corridor_without_collisions(smoke_params, tmp_path)
     """A real drive on a street longer than the sensors' window: the bodies behind are
     removed, the frames are recorded and nothing is hit."""
     params = city_params(smoke_params, 160.0, 2, far_m=20.0)
-    params = replace(params, lidar=replace(params.lidar, max_range_m=15.0),
-                     drives=replace(params.drives, map=replace(params.drives.map, spacing_m=8.0)))
+    drive_map = params.drives.map.model_copy(update={"spacing_m": 8.0})
+    params = params.model_copy(update={"lidar": params.lidar.model_copy(update={"max_range_m": 15.0}),
+                                       "drives": params.drives.model_copy(update={"map": drive_map})})
     res = drive_street(params, "map", 1, tmp_path)
     assert res.collisions == 0
     assert res.s_covered[1] - res.s_covered[0] > 150.0

@@ -240,15 +240,15 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
 def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Path):
     """Driving with sensor faults gives the clear drive's trajectory, and frames byte-identical
     to the clear recording faulted afterwards (what the robustness variants do)."""
-    from dataclasses import replace
-
     from streetloc.faults import fault_recording
     from streetloc.params import load_params
     from streetloc.simulate import simulate
 
     params = load_params(clone / "params.yaml")
-    query = replace(params.drives.query, lidar_dropout=0.3, lidar_range_sigma_m=0.05, camera_exposure=0.5)
-    faulty = replace(params, drives=replace(params.drives, query=query), sim=replace(params.sim, workers=1))
+    query = params.drives.query.model_copy(update={"lidar_dropout": 0.3, "lidar_range_sigma_m": 0.05,
+                                                   "camera_exposure": 0.5})
+    faulty = params.model_copy(update={"drives": params.drives.model_copy(update={"query": query}),
+                                       "sim": params.sim.model_copy(update={"workers": 1})})
     simulate(faulty, tmp_path / "driven", drives=("query",))
     fault_recording(clone / "data" / "raw" / "query", tmp_path / "faulted" / "query", query,
                     params.lidar.min_range_m)

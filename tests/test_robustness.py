@@ -5,7 +5,7 @@ import yaml
 from streetloc.conditions import CONDITIONS, apply_lidar_condition
 from streetloc.faults import fault_camera, fault_lidar, faulted_sensors
 from streetloc.params import DriveParams, ParamsError, params_from_dict
-from streetloc.robustness import variant_overrides
+from streetloc.variants import variant_overrides
 from tests.conftest import ROOT
 
 

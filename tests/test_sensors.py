@@ -31,7 +31,8 @@ def test_lidar_ranges_match_a_wall_at_known_distance(client):
 def test_lidar_sees_in_the_robot_frame(client):
     """The same wall on the robot's left after a 90° yaw."""
     add_box(client, (0.0, 4.5, 2.0), (10.0, 0.5, 2.0))
-    lidar = Lidar(LidarParams(beams=1, elevation_deg=(0.0, 0.0), azimuth_steps=4))
+    # Four rays, one per quadrant: fewer than the schema allows (8), so built without validation.
+    lidar = Lidar(LidarParams.model_construct(beams=1, elevation_deg=(0.0, 0.0), azimuth_steps=4))
     yaw90 = np.array(pb.getMatrixFromQuaternion(pb.getQuaternionFromEuler([0, 0, math.pi / 2]))).reshape(3, 3)
     scan = lidar.scan(client, np.array([0.0, 0.0, 1.0]), yaw90)
     assert scan.valid[0].tolist() == [True, False, False, False]

@@ -1,5 +1,4 @@
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +70,7 @@ def test_streets_look_different():
 
 
 def test_textures_follow_texture_size():
-    city = generate_city(replace(WorldParams(), texture_px=32))
+    city = generate_city(WorldParams(texture_px=32))
     assert city.textures and all(t.shape == (32, 32, 3) and t.dtype == np.uint8 for t in city.textures)
 
 
