@@ -18,6 +18,7 @@ stages:
       - streetloc/simulate.py
       - streetloc/plots.py
       - streetloc/io.py
+      - streetloc/__init__.py
     params:
       - world
       - robot
@@ -50,6 +51,8 @@ stages:
       - streetloc/images.py
       - streetloc/plots.py
       - streetloc/io.py
+      - streetloc/__init__.py
+      - streetloc/world.py
     params:
       - images
     outs:
@@ -72,6 +75,7 @@ stages:
       - streetloc/protocols.py
       - streetloc/train.py
       - streetloc/io.py
+      - streetloc/__init__.py
     params:
       - train
     outs:
@@ -104,6 +108,9 @@ stages:
       - streetloc/scancontext.py
       - streetloc/refine.py
       - streetloc/io.py
+      - streetloc/__init__.py
+      - streetloc/plots.py
+      - streetloc/world.py
     params:
       - localize
       - train.seed
@@ -144,6 +151,7 @@ stages:
       - streetloc/plots.py
       - streetloc/world.py
       - streetloc/io.py
+      - streetloc/__init__.py
     params:
       - world
     outs:
@@ -193,6 +201,8 @@ stages:
       - streetloc/evaluate.py
       - streetloc/robustness.py
       - streetloc/io.py
+      - streetloc/__init__.py
+      - streetloc/plots.py
     params:
       - world
       - robot
@@ -222,9 +232,11 @@ stages:
       - streetloc/entry.py
       - streetloc/logs.py
       - streetloc/conditions.py
-      - streetloc/robustness.py
       - streetloc/plots.py
       - streetloc/io.py
+      - streetloc/__init__.py
+      - streetloc/world.py
+      - streetloc/robustness_summary.py
     params:
       - robustness
     outs:
@@ -249,6 +261,7 @@ stages:
       - streetloc/conditions.py
       - streetloc/report.py
       - streetloc/io.py
+      - streetloc/__init__.py
     params:
       - world
       - robot

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.robustness import run_robustness_summary
+from streetloc.robustness_summary import run_robustness_summary
 
 
 def main() -> None:

@@ -9,7 +9,7 @@ from streetloc.simulate import run_simulate_stage
 def main() -> None:
     params = start_stage()
     with exit_on_input_error():
-        run_simulate_stage(params, Path("data/raw"), Path("reports/simulate"),
+        run_simulate_stage(params.simulation, Path("data/raw"), Path("reports/simulate"),
                            Path("reports/simulate_metrics.json"))
 
 

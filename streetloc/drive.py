@@ -33,7 +33,7 @@ from streetloc.controller import (
     wrap_angle,
 )
 from streetloc.io import write_depth_png, write_pcd, write_rgb_png
-from streetloc.params import DriveParams, Params
+from streetloc.params import DriveParams, SimulationParams
 from streetloc.robot import Robot
 from streetloc.sensors import Camera, Lidar, beam_directions, vertical_fov_deg
 from streetloc.world import Street, StreetCorridor, build_city, camera_reach_m, generate_city, parts_near
@@ -45,7 +45,7 @@ class SimContext:
     with its sensors."""
 
     client: int
-    params: Params
+    params: SimulationParams
     streets: list[Street]
     bodies: dict[str, list[int]]  # built at creation: the ground, and the whole city if no street
     robot: Robot
@@ -55,7 +55,7 @@ class SimContext:
     corridor: StreetCorridor | None = None  # the street's corridor, loaded as the robot moves
 
     @classmethod
-    def create(cls, params: Params, workdir: Path, street_index: int | None = None) -> SimContext:
+    def create(cls, params: SimulationParams, workdir: Path, street_index: int | None = None) -> SimContext:
         """A fresh client with the ground and the robot and, without ``street_index``, the
         whole city.
 
@@ -160,7 +160,7 @@ def record_frame(ctx: SimContext, rng: np.random.Generator, cond: Condition, out
     write_pcd(out / "lidar" / f"{name}.pcd", cap.points)
 
 
-def drive_street(params: Params, drive_name: str, street_index: int, out: Path) -> StreetResult:
+def drive_street(params: SimulationParams, drive_name: str, street_index: int, out: Path) -> StreetResult:
     """Drive one street and write its frames under ``out`` (rgb/, depth/, lidar/)."""
     import pybullet as pb
 

@@ -242,6 +242,19 @@ class RobustnessParams(_Section):
     workers: int = Field(2, ge=1, le=16)  # processes; each variant runs wholly in one
 
 
+class SimulationParams(_Section):
+    """The sections the simulation reads: the ``simulate`` stage's DVC params, what its
+    library functions receive instead of the whole file."""
+
+    world: WorldParams = WorldParams()
+    robot: RobotParams = RobotParams()
+    lidar: LidarParams = LidarParams()
+    camera: CameraParams = CameraParams()
+    controller: ControllerParams = ControllerParams()
+    drives: DrivesParams = DrivesParams()
+    sim: SimParams = SimParams()
+
+
 class Params(_Section):
     """The whole of ``params.yaml``, one section per key."""
 
@@ -256,6 +269,11 @@ class Params(_Section):
     train: TrainParams = TrainParams()
     localize: LocalizeParams = LocalizeParams()
     robustness: RobustnessParams = RobustnessParams()
+
+    @property
+    def simulation(self) -> SimulationParams:
+        return SimulationParams(world=self.world, robot=self.robot, lidar=self.lidar, camera=self.camera,
+                                controller=self.controller, drives=self.drives, sim=self.sim)
 
     @model_validator(mode="after")
     def _check_consistency(self) -> Params:

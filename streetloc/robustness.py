@@ -69,7 +69,7 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
     with atomic_dir(work_dir) as tmp:
         q_raw = tmp / "raw" / "query"
         if "condition" in overrides:
-            simulate(variant, tmp / "raw", drives=("query",))
+            simulate(variant.simulation, tmp / "raw", drives=("query",))
             unchanged = {s for s in SENSOR_FILES if same_recording_of(q_raw, clear_raw, s)}
             for sensor in sorted(unchanged):  # the clear drive's frames, byte for byte: not kept twice
                 for sub, _ in SENSOR_FILES[sensor]:
@@ -148,29 +148,3 @@ def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Pa
             for name in done:
                 bar.update()
                 log.info("variant %s done", name)
-
-
-def run_robustness_summary(variants: tuple[str, ...], metrics_path, variants_dir, out_json,
-                           plots_dir) -> None:
-    """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``),
-    a CSV per mode for the DVC plots, and a PNG."""
-    import json
-
-    import pandas as pd
-
-    from streetloc.io import InputError, atomic_dir, atomic_write_text, to_json
-    from streetloc.plots import robustness_figure
-
-    for path in [metrics_path] + [variants_dir / f"{v}.json" for v in variants]:
-        if not path.is_file():
-            raise InputError(f"{path}: missing (run the robustness stages first)")
-    data = {"clear": json.loads(metrics_path.read_text())["drives"]}
-    data.update({v: json.loads((variants_dir / f"{v}.json").read_text()) for v in variants if v != "clear"})
-    atomic_write_text(out_json, to_json(data))
-    with atomic_dir(plots_dir) as tmp:
-        modes = list(data["clear"])
-        for mode in modes:
-            rows = [{"variant": v, "street_accuracy": m[mode]["street_accuracy"], "med_m": m[mode]["med_m"]}
-                    for v, m in data.items()]
-            atomic_write_text(tmp / f"{mode}.csv", pd.DataFrame(rows).to_csv(index=False))
-        robustness_figure(data, tmp / "robustness.png")

@@ -32,7 +32,7 @@ from tqdm import tqdm
 from streetloc.drive import Capture, SimContext, StreetResult, capture_frame, drive_street, street_direction
 from streetloc.faults import fault_recording
 from streetloc.io import atomic_write_text, to_json, tum_lines
-from streetloc.params import Params, params_to_dict
+from streetloc.params import SimulationParams, params_to_dict
 from streetloc.robot import robot_geometry
 from streetloc.sensors import Lidar, camera_intrinsics
 from streetloc.world import street_grid
@@ -47,7 +47,7 @@ TRANSFER_GAP_S = 1.0
 
 @dataclass(frozen=True)
 class _Task:
-    params: Params
+    params: SimulationParams
     drive: str
     street: int
     out: Path
@@ -58,7 +58,7 @@ def _run_task(task: _Task) -> StreetResult:
     return drive_street(task.params, task.drive, task.street, task.out)
 
 
-def run_streets(params: Params, tasks: list[_Task]) -> Iterator[StreetResult]:
+def run_streets(params: SimulationParams, tasks: list[_Task]) -> Iterator[StreetResult]:
     """Run the tasks in ``params.sim.workers`` processes; yields results as they finish."""
     workers = min(params.sim.workers, len(tasks))
     if workers <= 1:
@@ -72,7 +72,7 @@ def _init_worker() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
-def sensors_description(params: Params) -> dict:
+def sensors_description(params: SimulationParams) -> dict:
     g = robot_geometry(params.robot, params.lidar, params.camera)
     lidar = Lidar(params.lidar)
     return {
@@ -89,7 +89,7 @@ def sensors_description(params: Params) -> dict:
     }
 
 
-def simulate(params: Params, out_dir: Path, drives: tuple[str, ...] = DRIVES) -> dict[str, dict]:
+def simulate(params: SimulationParams, out_dir: Path, drives: tuple[str, ...] = DRIVES) -> dict[str, dict]:
     """Record the drives into ``out_dir`` (a fresh directory); returns the summaries."""
     streets = street_grid(params.world)
     tasks = [_Task(params, d, st.index, out_dir / d / f".street{st.index}") for d in drives
@@ -112,7 +112,7 @@ def simulate(params: Params, out_dir: Path, drives: tuple[str, ...] = DRIVES) ->
     return summaries
 
 
-def _merge_drive(params: Params, drive: str, parts: list[StreetResult], streets: list,
+def _merge_drive(params: SimulationParams, drive: str, parts: list[StreetResult], streets: list,
                  out: Path) -> dict:
     for sub in ("rgb", "depth", "lidar"):
         (out / sub).mkdir(parents=True, exist_ok=True)
@@ -160,7 +160,7 @@ def _merge_drive(params: Params, drive: str, parts: list[StreetResult], streets:
     return summary
 
 
-def simulate_reports(params: Params, raw_dir: Path, reports_dir: Path) -> dict:
+def simulate_reports(params: SimulationParams, raw_dir: Path, reports_dir: Path) -> dict:
     """Figures of the recorded drives and the stage's metrics (coverage, collisions)."""
     from streetloc.plots import city_map_figure, conditions_figure, street_panel_figure
     from streetloc.world import generate_city
@@ -186,7 +186,8 @@ def simulate_reports(params: Params, raw_dir: Path, reports_dir: Path) -> dict:
     return metrics
 
 
-def run_simulate_stage(params: Params, raw_dir: Path, reports_dir: Path, metrics_path: Path) -> None:
+def run_simulate_stage(params: SimulationParams, raw_dir: Path, reports_dir: Path,
+                       metrics_path: Path) -> None:
     """Everything the ``simulate`` stage writes, each output replaced atomically."""
     from streetloc.io import atomic_dir
 
@@ -197,7 +198,7 @@ def run_simulate_stage(params: Params, raw_dir: Path, reports_dir: Path, metrics
             atomic_write_text(metrics_path, to_json(metrics))
 
 
-def capture_conditions(params: Params, street_index: int = 1) -> dict[str, Capture]:
+def capture_conditions(params: SimulationParams, street_index: int = 1) -> dict[str, Capture]:
     """One frame at the middle of a street under every condition, for the report."""
     from streetloc.conditions import CONDITIONS
 

@@ -19,7 +19,7 @@ def test_alternate_direction_reverses_even_streets():
 
 @pytest.mark.parametrize("drive,street", [("map", 1), ("query", 2)])
 def test_short_drive_records_consistent_frames_and_poses(smoke_params, tmp_path, drive, street):
-    res = drive_street(smoke_params, drive, street, tmp_path)
+    res = drive_street(smoke_params.simulation, drive, street, tmp_path)
     dp = getattr(smoke_params.drives, drive)
     expected = stations(40.0, dp.start_margin_m, dp.spacing_m, dp.phase, street_direction(dp, street))
     assert len(res.frames) == len(expected) > 10
@@ -51,8 +51,8 @@ def test_short_drive_records_consistent_frames_and_poses(smoke_params, tmp_path,
 
 
 def test_same_street_twice_gives_identical_bytes(smoke_params, tmp_path):
-    a = drive_street(smoke_params, "query", 1, tmp_path / "a")
-    b = drive_street(smoke_params, "query", 1, tmp_path / "b")
+    a = drive_street(smoke_params.simulation, "query", 1, tmp_path / "a")
+    b = drive_street(smoke_params.simulation, "query", 1, tmp_path / "b")
     assert a.frames == b.frames
     for sub in ("rgb", "depth", "lidar"):
         files = sorted((tmp_path / "a" / sub).iterdir())

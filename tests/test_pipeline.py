@@ -249,7 +249,7 @@ def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Pat
                                                    "camera_exposure": 0.5})
     faulty = params.model_copy(update={"drives": params.drives.model_copy(update={"query": query}),
                                        "sim": params.sim.model_copy(update={"workers": 1})})
-    simulate(faulty, tmp_path / "driven", drives=("query",))
+    simulate(faulty.simulation, tmp_path / "driven", drives=("query",))
     fault_recording(clone / "data" / "raw" / "query", tmp_path / "faulted" / "query", query,
                     params.lidar.min_range_m)
     clear = clone / "data" / "raw" / "query"

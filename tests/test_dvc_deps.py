@@ -1,0 +1,52 @@
+"""Each stage in dvc.yaml lists as deps exactly the streetloc modules its script runs.
+
+A module imported by the stage script, directly or through other modules (at module level
+or inside a function), changes what the stage computes, so it must be a dep; a listed module
+the stage never imports makes DVC re-run it for nothing. The package's ``__init__.py`` runs
+for every stage."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.conftest import ROOT
+
+STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+
+
+def _imports(path: Path) -> set[str]:
+    """The streetloc modules a file imports anywhere in it, as repo-relative paths."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names: list[str] = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "streetloc":
+            names = ([f"streetloc.{a.name}" for a in node.names] if node.module == "streetloc"
+                     else [node.module])
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names if a.name.split(".")[0] == "streetloc"]
+        out |= {f"{n.replace('.', '/')}.py" for n in names if (ROOT / f"{n.replace('.', '/')}.py").is_file()}
+    return out
+
+
+def imported_closure(script: str) -> set[str]:
+    seen, todo = {"streetloc/__init__.py"}, [script]
+    while todo:
+        for module in _imports(ROOT / todo.pop()) - seen:
+            seen.add(module)
+            todo.append(module)
+    return seen
+
+
+@pytest.mark.parametrize("stage", sorted(STAGES))
+def test_stage_deps_are_the_modules_its_script_imports(stage: str):
+    body = STAGES[stage]
+    script = body["cmd"].split()[-1]
+    listed = {d for d in body["deps"] if isinstance(d, str) and d.startswith("streetloc/")}
+    needed = imported_closure(script)
+    assert sorted(needed - listed) == [], f"{stage}: imported but not in deps"
+    assert sorted(listed - needed) == [], f"{stage}: in deps but never imported"
+    assert script in body["deps"]
