@@ -23,8 +23,20 @@ MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5
              "lidar_icp": "`lidar` + point-to-plane ICP"}
 
 
-ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels", "scancontext": "ring key + column shift",
+ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels",
+              "scancontext": "Scan Context (ring key + column shift)",
               "lidar_icp": "CNN + K-NN + ICP (Open3D)"}
+
+
+SCAN_CONTEXT_NOTE = (
+    "The `scancontext` row is Scan Context as Kim & Kim publish it (IROS 2018 and their public code). "
+    "Kept: 20 rings × 60 sectors; each bin the maximum point height, heights offset by the sensor's "
+    "height above the ground so that empty bins are 0; the ring key as the authors' code computes it, "
+    "the mean of each ring's bins (the paper's eq. 7 writes the occupancy ratio); 10 candidates from a "
+    "k-d tree over ring keys; the distance 1 − the mean cosine similarity over the columns non-empty "
+    "in both descriptors, minimised over every column shift (their Python code's exhaustive search). "
+    "Adapted: the radius is our LiDAR's 30 m range (the published 80 m suits a 120 m HDL-64), and the "
+    "C++ code's sector-key pre-alignment, which only saves time, is left out.")
 
 
 def _md_table(df: pd.DataFrame) -> str:
@@ -137,6 +149,7 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         "half a spacing shifted, two streets driven the other way). Accuracy: street classification. Mean "
         "error: MED (eq. 10). MSE: eq. 12 on the street votes (see `streetloc/metrics.py`).",
         _md_table(table3),
+        SCAN_CONTEXT_NOTE,
         "## Reading",
         _reading(metrics),
         "## All metrics",
