@@ -22,13 +22,15 @@ RUN = r"""
 import hashlib, json, os, sys, time
 import numpy as np
 config = sys.argv[1]
-if config == "free":
-    import torch
-else:
-    from streetloc.exacttorch import torch
-    if config == "avx2":
-        os.environ["MKL_CBWR"] = "AVX2,STRICT"  # before MKL's first call
-from streetloc.cnn import TrainConfig, extract_features, train_cnn
+from streetloc.cnn import TrainConfig, extract_features, train_cnn  # pins MKL, oneDNN and NNPACK off
+from streetloc.exacttorch import torch
+# MKL reads MKL_CBWR at its first call, which has not happened yet: undo or change the pin.
+if config == "avx2":
+    os.environ["MKL_CBWR"] = "AVX2,STRICT"
+elif config == "free":
+    del os.environ["MKL_CBWR"]
+    torch.backends.mkldnn.enabled = True
+    torch.backends.nnpack.set_flags(True)
 rng = np.random.default_rng(0)
 images, labels = rng.integers(0, 256, (256, 224, 224, 3), dtype=np.uint8), rng.integers(0, 4, 256)
 t = time.perf_counter()

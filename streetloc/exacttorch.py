@@ -26,6 +26,6 @@ os.environ["MKL_CBWR"] = "COMPATIBLE"
 import torch  # noqa: E402  (after MKL_CBWR)
 
 torch.backends.mkldnn.enabled = False
-torch.backends.nnpack.enabled = False
+torch.backends.nnpack.set_flags(False)
 
 __all__ = ["torch"]
