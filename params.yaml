@@ -91,6 +91,11 @@ drives:                       # the recorded drives (paper II-J)
     camera_exposure: 1.0
     camera_blackout: false
 
+odometry:                     # wheel encoders, dead-reckoned (streetloc/odometry.py)
+  slip_factor: 3.0            # skid-steer effective-track factor of the odometry model
+  wheel_noise_sigma: 0.02     # relative noise per wheel and physics step
+  wheel_scale_sigma: 0.01     # relative scale error per wheel side and drive (tyre radius)
+
 sim:
   timestep_s: 0.008333333333333333   # 1/120 s
   solver_iterations: 10
@@ -112,6 +117,8 @@ images:                       # PCA 2.5D images, IHS fusion, depth-to-2.5D (pape
   fusion_mode: replace        # replace | blend the IHS intensity with depth
   fusion_weight: 1.0          # blend weight of depth (blend mode)
   depth_stride: 2             # depth pixels kept for depth-to-2.5D
+  depth_sampling: lidar_beams # depth25d: the depth image at the LiDAR's beams (lidar_beams) or all of it (dense)
+  beam_tolerance_deg: 0.3     # a depth pixel's largest angle from a LiDAR beam
   thinned_beta: 0.015          # fog-thinned LiDAR views (1/m extinction, two-way); 0: none
   workers: 2
 
@@ -138,6 +145,15 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_m: 32
   hnsw_ef_construction: 80
   hnsw_ef_search: 64
+  track_neighbours: 100       # nearest views kept per query for the track stage
+
+track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)
+  motion_sigma_m: 0.25        # along-street spread per update
+  motion_sigma_per_m: 0.1     # plus this per metre of odometry
+  kidnap_probability: 0.005   # mass spread uniformly over all views per update (recovery)
+  temperature: 0.8            # likelihood exp(-z / temperature), z the frame's normalised distance
+  estimate: mean              # mean (posterior mean near the mode) | mode
+  mean_window_m: 2.0
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm,

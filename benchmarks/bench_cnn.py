@@ -7,16 +7,34 @@ Configurations: ``pinned`` is what the pipeline runs (``streetloc.exacttorch``: 
 COMPATIBLE branch, no oneDNN or NNPACK); ``avx2`` the same with MKL's AVX2 branch
 (Intel CPUs only); ``free`` torch's defaults (oneDNN, MKL by CPU: other bits on other CPUs).
 
-    python benchmarks/bench_cnn.py [--repeats 3]
+Then the feature paths side by side (pinned kernels, one thread, batch 16, ms per image,
+medians over ``--repeats`` rounds that run the paths in turn): ``dense before`` (the
+channels-last network in Table I's layer order, as extracted before), ``dense`` (today's
+``extract_features``: contiguous memory, each ReLU after its pool) and ``sparse``
+(``sparse_input=True``: conv1 over the non-zero pixels only), on synthetic LiDAR-like 2.5D
+images (~8 % of the pixels: ring arcs, walls, blobs) and, where the pipeline has made them,
+on 64 real ones (``data/images/query/lidar25d``); with the largest difference of the sparse
+features from the dense ones.
+
+    python benchmarks/bench_cnn.py [--repeats 3] [--part all|kernels|features]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import statistics
 import subprocess
 import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 RUN = r"""
 import hashlib, json, os, sys, time
@@ -45,16 +63,15 @@ print(json.dumps({"train_s": train_s, "features_ms": features_ms, "weights": dig
 """
 
 CONFIGS = ("pinned", "avx2", "free")
+BATCH = 16
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
+def bench_kernels(repeats: int) -> None:
     runs = {c: [] for c in CONFIGS}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for c in CONFIGS:
-            out = subprocess.run([sys.executable, "-c", RUN, c], capture_output=True, text=True, check=True)
+            out = subprocess.run([sys.executable, "-c", RUN, c], capture_output=True, text=True, check=True,
+                                 cwd=ROOT)
             runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
     base = statistics.median(r["train_s"] for r in runs["pinned"])
     print(f"{'config':8s} {'train epoch (s)':>16s} {'vs pinned':>9s} {'features (ms/img)':>18s}  weights")
@@ -62,6 +79,114 @@ def main() -> None:
         train = statistics.median(r["train_s"] for r in runs[c])
         feats = statistics.median(r["features_ms"] for r in runs[c])
         print(f"{c:8s} {train:16.2f} {train / base:9.2f} {feats:18.2f}  {runs[c][0]['weights']}")
+
+
+def lidar_like_images(n: int, seed: int = 0) -> np.ndarray:
+    """Synthetic 2.5D images of scans, ~8 % of the pixels non-zero as in the pipeline's: ring arcs
+    of the beams on the ground around the sensor, walls, blobs (cars, trees); 0 elsewhere."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[:224, :224]
+    out = np.zeros((n, 224, 224, 3), np.uint8)
+    for img in out:
+        cy, cx = rng.normal(112, 4, 2)
+        r = np.hypot(yy - cy, xx - cx)
+        occ = np.zeros((224, 224), bool)
+        radius = 6.0
+        while radius < 150:  # beam rings, further apart with range
+            occ |= np.abs(r - radius) < 0.55
+            radius *= rng.uniform(1.12, 1.2)
+        occ &= rng.random((224, 224)) < 0.45
+        for _ in range(3):  # walls: straight lines 1–2 px thick
+            t = rng.uniform(0, np.pi)
+            d = rng.uniform(30, 100)
+            occ |= np.abs((yy - cy) * np.cos(t) + (xx - cx) * np.sin(t) - d) < rng.uniform(0.5, 1.0)
+        for _ in range(5):
+            by, bx = rng.integers(0, 224, 2)
+            occ |= np.hypot(yy - by, xx - bx) < rng.uniform(3, 8)
+        height = rng.integers(1, 256, (224, 224), dtype=np.uint8)
+        count = rng.integers(1, 12, (224, 224), dtype=np.uint8)
+        rng_ch = np.clip(r * 1.6, 1, 255).astype(np.uint8)
+        img[occ] = np.stack([height, count, rng_ch], -1)[occ]
+    return out
+
+
+def real_lidar_images(limit: int = 64) -> np.ndarray | None:
+    from streetloc.io import read_rgb_png
+
+    files = sorted((ROOT / "data" / "images" / "query" / "lidar25d").glob("*.png"))[:limit]
+    return np.stack([read_rgb_png(f) for f in files]) if files else None
+
+
+def _dense_before(model) -> Callable[[np.ndarray], np.ndarray]:
+    """The features as ``extract_features`` computed them before: the fused network in Table I's
+    order (ReLU, then pool) on channels-last memory."""
+    from torch import nn
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    from streetloc.cnn import images_to_tensor
+    from streetloc.exacttorch import torch
+
+    f = copy.deepcopy(model.features).eval()
+    net = nn.Sequential(fuse_conv_bn_eval(f[0], f[1]), f[2], f[3], fuse_conv_bn_eval(f[4], f[5]), f[6], f[7]
+                        ).to(memory_format=torch.channels_last)
+
+    @torch.inference_mode()
+    def run(images: np.ndarray) -> np.ndarray:
+        out = []
+        for start in range(0, len(images), BATCH):
+            x = (images_to_tensor(images[start:start + BATCH]) - model.mean_image).contiguous(
+                memory_format=torch.channels_last)
+            out.append(net(x).flatten(1).numpy())
+        return np.concatenate(out)
+    return run
+
+
+def bench_features(repeats: int) -> None:
+    from streetloc.cnn import TrainConfig, extract_features, inference_network, train_cnn
+    from streetloc.exacttorch import torch
+
+    train = lidar_like_images(32, seed=1)
+    model, _ = train_cnn(train, np.arange(32) % 4, 4, TrainConfig(1, 16, 0.01, 0.9, 0, 1))
+    torch.set_num_threads(1)
+    dense_net, sparse_net = inference_network(model), inference_network(model, sparse_input=True)
+    paths = {
+        "dense before": _dense_before(model),
+        "dense": lambda x: extract_features(model, x, batch_size=BATCH, network=dense_net),
+        "sparse": lambda x: extract_features(model, x, batch_size=BATCH, network=sparse_net,
+                                             sparse_input=True),
+    }
+    sets = {"synthetic": lidar_like_images(64, seed=2)}
+    real = real_lidar_images()
+    if real is not None:
+        sets["real lidar25d"] = real
+    else:
+        print("(no data/images/query/lidar25d/*.png: synthetic images only)")
+    print(f"\nfeatures, ms/img (1 thread, batch {BATCH}, median of {repeats})")
+    print(f"{'images':14s} {'n':>3s} {'occupied':>8s} " + " ".join(f"{p:>12s}" for p in paths)
+          + "  max|sparse-dense|  of max|dense|")
+    for name, images in sets.items():
+        times = {p: [] for p in paths}
+        for _ in range(repeats):
+            for p, fn in paths.items():
+                t = time.perf_counter()
+                fn(images)
+                times[p].append((time.perf_counter() - t) * 1000 / len(images))
+        dense, sparse = paths["dense"](images), paths["sparse"](images)
+        occupied = (images != 0).any(-1).mean()
+        print(f"{name:14s} {len(images):3d} {occupied:8.1%} "
+              + " ".join(f"{statistics.median(times[p]):12.2f}" for p in paths)
+              + f"  {np.abs(sparse - dense).max():17.2e}  {np.abs(dense).max():14.3f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--part", choices=("all", "kernels", "features"), default="all")
+    args = ap.parse_args()
+    if args.part in ("all", "kernels"):
+        bench_kernels(args.repeats)
+    if args.part in ("all", "features"):
+        bench_features(args.repeats)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import torch  # noqa: E402
 from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
 from streetloc.io import read_pcd  # noqa: E402
 from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
-from streetloc.localize import MODES, PIXELS_SIZE, database_blocks  # noqa: E402
+from streetloc.localize import MODES, PIXELS_SIZE, SPARSE_KINDS, database_blocks  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
 from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix  # noqa: E402
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
@@ -71,11 +71,12 @@ def main() -> None:
                 t0 = time.perf_counter()
                 sc_index.query(scan_context(pts, height, sc_spec))
                 times.append(time.perf_counter() - t0)
-        elif mode.kind == "icp":
+        elif mode.kind == "icp" and mode.cloud == "lidar":
             index, net, model, q_imgs = cnn_lidar
             for i, pts in enumerate(q_scans):
                 t0 = time.perf_counter()
-                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net)
+                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net,
+                                     sparse_input=True)
                 _, idx = query_index(index, f)
                 top = int(idx[0, 0]) % len(db)
                 turned = (int(idx[0, 0]) // len(db)) % 2 == 1  # blocks: view, turned view, ...
@@ -89,6 +90,8 @@ def main() -> None:
                 icp_relative_pose(pts, map_targets[top], yaw_matrix(np.pi if turned else 0.0))
                 times.append(time.perf_counter() - t0 - t_target)
                 icp_only.append(time.perf_counter() - t1)
+        elif mode.kind == "icp":
+            continue  # depth25d_icp: see benchmarks/bench_track.py for the camera-only query
         else:
             db_imgs = load_images(images_dir / "map", db, mode.database)
             q_imgs = load_images(images_dir / "query", q_rows, mode.query)
@@ -100,10 +103,12 @@ def main() -> None:
                                      for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
             else:
                 model, _, _ = load_model(model_path(models_dir, "drives", mode.source))
-                net = inference_network(model)
+                sparse = mode.query in SPARSE_KINDS  # as localize embeds the queries
+                net = inference_network(model, sparse_input=sparse)
 
-                def embed(imgs, model=model, net=net):
-                    return extract_features(model, imgs, p.localize.feature_layer, network=net)
+                def embed(imgs, model=model, net=net, sparse=sparse):
+                    return extract_features(model, imgs, p.localize.feature_layer, network=net,
+                                            sparse_input=sparse)
             db_feats = embed(db_imgs)
             # As many rows as the mode's database (turned and thinned views included).
             db_feats = np.concatenate([db_feats] * len(database_blocks(mode, p.localize)))

@@ -9,7 +9,7 @@ from streetloc.evaluate import run_evaluate_stage
 def main() -> None:
     params = start_stage()
     with exit_on_input_error():
-        run_evaluate_stage(Path("reports/queries"), Path("reports/metrics.json"),
+        run_evaluate_stage(Path("reports/queries"), Path("reports/tracked"), Path("reports/metrics.json"),
                            Path("reports/per_street.csv"), Path("reports/evaluate"), params.world)
 
 

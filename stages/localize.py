@@ -10,8 +10,8 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_localize_stage(params.localize, params.train, Path("data/raw"), Path("data/images"),
-                           Path("models"), Path("reports/queries"), Path("reports/trajectories"),
-                           Path("data/features"))
+                           Path("models"), Path("reports/queries"), Path("data/features"),
+                           Path("data/neighbours"))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_robustness_sweep(params, Path("data/raw"), Path("data/images"), Path("models"),
-                             Path("data/features"), Path("reports/queries"), Path("data/robustness"),
+                             Path("data/features"), Path("reports/queries"), Path("reports/tracked"),
+                             Path("data/robustness"),
                              Path("reports/robustness"))
 
 

@@ -8,6 +8,12 @@ padding 1; 3 batch norm; 4 ReLU; 5 max-pool 4×4 stride 4 (→ 56×56×16); 6 co
 output (cross-entropy on the logits, which applies the softmax). Trained with
 SGD with momentum, deterministically on the CPU, with kernels whose results do not
 depend on which x86-64 CPU runs them (``streetloc.exacttorch``).
+
+Features (:func:`extract_features`) come from the evaluation-mode layers with the batch norms
+folded in, either densely (torch convolutions) or, for LiDAR 2.5D images whose pixels are
+mostly 0, with the first convolution evaluated over the non-zero pixels only
+(:class:`SparseInputNetwork`, ``sparse_input=True``): the same function to float rounding,
+about 3× faster on such images (``benchmarks/bench_cnn.py``).
 """
 
 from __future__ import annotations
@@ -95,32 +101,216 @@ def train_cnn(images: np.ndarray, labels: np.ndarray, n_classes: int, cfg: Train
     return model, curve
 
 
-def inference_network(model: LocalizationCNN) -> nn.Sequential:
-    """The evaluation-mode feature layers with each batch norm folded into its
-    convolution and channels-last memory: the same function, faster on the CPU."""
+class _PoolReLU(nn.Module):
+    """Max-pool 4×4 / 4 then ReLU: max and ReLU commute (ReLU is monotone), so the ReLU runs on
+    16× fewer values than in Table I's order, with the same result. ``+ 0.0`` after it turns a
+    −0 into +0 (IEEE: −0 + +0 = +0), so the sign of a zero does not depend on which operand a
+    CPU's vector max returns for ±0."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.is_contiguous():
+            n, c, h, w = x.shape
+            # Two one-axis maxima over views: faster than max_pool2d on contiguous (N, C, H, W).
+            x = x.view(n, c, h, w // 4, 4).amax(4).view(n, c, h // 4, 4, w // 4).amax(3)
+        else:
+            x = nn.functional.max_pool2d(x, 4, 4)
+        return torch.relu_(x).add_(0.0)
+
+
+def _fused_layers(model: LocalizationCNN) -> tuple[nn.Conv2d, nn.Conv2d]:
+    """conv1 and conv2 with their (evaluation-mode) batch norms folded in, contiguous weights:
+    a freshly trained model holds channels-last weights and a loaded one contiguous ones, and
+    the im2col convolutions' bits depend on the layout, so it is fixed here for both."""
     f = copy.deepcopy(model.features).eval()
-    fused = nn.Sequential(fuse_conv_bn_eval(f[0], f[1]), f[2], f[3],
-                          fuse_conv_bn_eval(f[4], f[5]), f[6], f[7])
-    return fused.to(memory_format=torch.channels_last)
+    fused = fuse_conv_bn_eval(f[0], f[1]), fuse_conv_bn_eval(f[4], f[5])
+    return tuple(c.to(memory_format=torch.contiguous_format) for c in fused)
+
+
+def _tail(conv2: nn.Conv2d) -> nn.Sequential:
+    """conv2 (+ folded BN) → max-pool → ReLU, contiguous memory: ATen's im2col conv2 and the
+    pool read (N, C, H, W) faster than channels-last here (``benchmarks/bench_cnn.py``)."""
+    return nn.Sequential(conv2, _PoolReLU())
+
+
+# Padded block grid of the sparse path: conv1's output pixel q (−1 … 224 before the bounds
+# check) lies at q + 4 in a 232×232 grid of 58×58 blocks of 4×4 pixels, so every tap's target
+# falls in some block without a bounds test; blocks 0 and 57 of each axis are margins whose
+# values are discarded, blocks 1…56 are max-pool 1's 56×56 windows.
+_SIDE = 224
+_GRID = 58
+_PAD = 4 * _GRID  # 232
+_BLOCKS = _GRID * _GRID
+_yy, _xx = np.divmod(np.arange(_PAD * _PAD), _PAD)
+_PIXEL_BLOCK = (_yy >> 2) * _GRID + (_xx >> 2)  # padded pixel → its block
+_PIXEL_WITHIN = (_yy & 3) * 4 + (_xx & 3)  # padded pixel → its place in the block
+# Tap (ky, kx) takes input p to output q = p − (ky − 1, kx − 1): an offset in the padded grid.
+_TAP_OFFSET = np.array([(ky - 1) * _PAD + (kx - 1) for ky in range(3) for kx in range(3)])
+_ROW = np.dtype((np.void, 64))  # 16 float32 as one item: numpy puts those faster than 2-D rows
+del _yy, _xx
+
+
+@dataclass(frozen=True, eq=False)
+class SparseInputNetwork:
+    """The evaluation-mode feature layers (BN folded) for images that are mostly zero pixels.
+
+    conv1 is linear, and zero padding pads x − m with zeros exactly where it pads x and −m, so
+    conv1(x − m) + b = [conv1(−m) + b] + conv1(x). The bracket, ``base``, depends on the model
+    only and is computed once, densely (torch conv, MKL pinned). conv1(x) is a sum over the 9
+    taps of each non-zero pixel's term x[p,0]·w[:,0,tap] + x[p,1]·w[:,1,tap] + x[p,2]·w[:,2,tap]
+    on the output pixel that the tap takes it to; zero pixels add nothing. The terms are added
+    onto ``base`` tap after tap in a fixed order, with element-wise IEEE operations only (no
+    BLAS, no reductions whose order depends on the SIMD width), so the bits are the same on
+    every x86-64 CPU. Max-pool 1 only changes in the 4×4 blocks that some tap reaches; the
+    others keep the precomputed ``pool(relu(base))``. conv2 → pool → ReLU then run batched in
+    torch, as in the dense network.
+    """
+
+    tap_table: np.ndarray  # (9, 3, 256, 16): [tap, c, v] = (v/255 in float32) · w[:, c, tap]
+    base_pixel_major: np.ndarray  # (16, 58·58, 16): base in the padded block grid, [4·iy + ix, block, o]
+    base_pooled: np.ndarray  # (58·58, 16): relu(max over each block of base), zeros +0
+    tail: nn.Sequential  # conv2 (+ BN) → max-pool → ReLU in torch
+    pixel_budget: int = 1 << 12  # non-zero pixels per group of images: keeps the work in cache
+
+    @classmethod
+    def from_model(cls, model: LocalizationCNN) -> SparseInputNetwork:
+        conv1, conv2 = _fused_layers(model)
+        with torch.inference_mode():
+            base = conv1(-model.mean_image[None].contiguous())[0]  # (16, 224, 224), bias included
+            # x as images_to_tensor makes it (float32 divide), for each of the 256 byte values.
+            levels = images_to_tensor(np.arange(256, dtype=np.uint8).reshape(1, 1, 256, 1))[0, 0, 0].numpy()
+        w = np.ascontiguousarray(conv1.weight.detach().numpy())  # (16, 3, 3, 3) = [o, c, ky, kx]
+        taps = w.reshape(16, 3, 9).transpose(2, 1, 0)[:, :, None, :]  # (9, 3, 1, 16)
+        tap_table = np.ascontiguousarray(levels[:, None] * taps)  # one IEEE product per entry
+        padded = np.zeros((16, _PAD, _PAD), np.float32)
+        padded[:, 4:4 + _SIDE, 4:4 + _SIDE] = base.numpy()
+        pixel_major = np.ascontiguousarray(
+            padded.reshape(16, _GRID, 4, _GRID, 4).transpose(2, 4, 1, 3, 0).reshape(16, _BLOCKS, 16))
+        return cls(tap_table, pixel_major, _pool_relu(pixel_major), _tail(conv2))
+
+    def pool1(self, images: np.ndarray) -> np.ndarray:
+        """relu(maxpool(conv1(x − m) + b)) of (n, 224, 224, 3) uint8 images, as (n, 56, 56, 16)."""
+        if images.dtype != np.uint8 or images.shape[1:] != (_SIDE, _SIDE, 3):
+            raise ValueError(f"expected (n, 224, 224, 3) uint8 images, got {images.shape} {images.dtype}")
+        images = np.ascontiguousarray(images)
+        n = len(images)
+        out = np.empty((n, _BLOCKS, 16), np.float32)
+        out[:] = self.base_pooled
+        occupied = (images[..., 0] | images[..., 1] | images[..., 2]) != 0
+        counts = occupied.reshape(n, -1).sum(1)
+        start = 0
+        while start < n:  # groups of whole images of at most pixel_budget pixels (or one image)
+            stop, total = start + 1, counts[start]
+            while stop < n and total + counts[stop] <= self.pixel_budget:
+                total += counts[stop]
+                stop += 1
+            self._add_pixels(images[start:stop], occupied[start:stop], out[start:stop])
+            start = stop
+        return out.reshape(n, _GRID, _GRID, 16)[:, 1:_GRID - 1, 1:_GRID - 1]
+
+    def _add_pixels(self, images: np.ndarray, occupied: np.ndarray, out: np.ndarray) -> None:
+        """Rewrite, in ``out`` (g, 58·58, 16), the blocks that the images' non-zero pixels reach."""
+        g = len(images)
+        flat = np.flatnonzero(occupied)
+        if not len(flat):
+            return
+        image, pixel = np.divmod(flat, _SIDE * _SIDE)
+        py, px = np.divmod(pixel, _SIDE)
+        padded = image * (_PAD * _PAD) + (py + 4) * _PAD + (px + 4)  # in the group's padded grids
+        v0, v1, v2 = np.take(images.reshape(-1, 3), flat, axis=0).T.astype(np.intp, order="C")
+        # Output pixels reached by some tap: the occupancy dilated by the 3×3 kernel; its blocks.
+        reach = np.zeros((g, _PAD, _PAD), bool)
+        reach.reshape(-1)[padded] = True
+        wide = reach.copy()
+        wide[:, :, 1:] |= reach[:, :, :-1]
+        wide[:, :, :-1] |= reach[:, :, 1:]
+        reach[:, 1:] |= wide[:, :-1]
+        reach[:, :-1] |= wide[:, 1:]
+        reach |= wide
+        rows4 = reach.view(np.uint32).reshape(g, _GRID, 4, _GRID) != 0  # any of 4 pixels in a row
+        touched = rows4[:, :, 0] | rows4[:, :, 1] | rows4[:, :, 2] | rows4[:, :, 3]
+        blocks = np.flatnonzero(touched)
+        n_blocks = len(blocks)
+        slot = np.zeros(g * _BLOCKS, np.intp)
+        slot[blocks] = np.arange(n_blocks)
+        # acc holds the touched blocks pixel-major, (16 places in a block, block, channel), so that
+        # the pool's maxima run over contiguous halves; padded pixel → its row of acc:
+        row_of = np.take(slot, (np.arange(g) * _BLOCKS)[:, None] + _PIXEL_BLOCK)
+        row_of += _PIXEL_WITHIN * n_blocks
+        tap_rows = np.take(row_of.reshape(-1), padded[None] - _TAP_OFFSET[:, None])  # (9, P)
+        acc = np.take(self.base_pixel_major, blocks % _BLOCKS, axis=1)  # base of the touched blocks
+        rows = acc.reshape(-1, 16)
+        rows_void = rows.view(_ROW).reshape(-1)  # one 16-float row as one item: a fast put
+        for tap, row in enumerate(tap_rows):  # fixed order; for one tap p → q is injective, so
+            table = self.tap_table[tap]       # each update is exact whatever the order
+            term = np.take(table[0], v0, axis=0)  # x0·w0 + x1·w1 + x2·w2, left to right
+            term += np.take(table[1], v1, axis=0)
+            term += np.take(table[2], v2, axis=0)
+            value = np.take(rows, row, axis=0)
+            value += term
+            np.put(rows_void, row, value.view(_ROW).reshape(-1))
+        np.put(out.reshape(-1, 16).view(_ROW).reshape(-1), blocks, _pool_relu(acc).view(_ROW).reshape(-1))
+
+    def __call__(self, images: np.ndarray) -> torch.Tensor:
+        """pool2 features (n, 6272) of (n, 224, 224, 3) uint8 images, in torch's (C, H, W) order."""
+        x = torch.from_numpy(self.pool1(images)).permute(0, 3, 1, 2).contiguous()  # one copy
+        return self.tail(x).flatten(1)
+
+
+def _pool_relu(pixel_major: np.ndarray) -> np.ndarray:
+    """relu(max over axis 0) of blocks stored (16 places, B, 16 channels). Max is exact in any
+    order (here a halving tree over contiguous operands); + 0 makes every zero +0, so that the
+    result does not hang on how a CPU's vector max treats ±0."""
+    m = np.maximum(pixel_major[:8], pixel_major[8:])
+    m = np.maximum(m[:4], m[4:])
+    m = np.maximum(m[:2], m[2:])
+    pooled = np.maximum(m[0], m[1])
+    np.maximum(pooled, np.float32(0), out=pooled)
+    pooled += np.float32(0)
+    return pooled
+
+
+def inference_network(model: LocalizationCNN, sparse_input: bool = False
+                      ) -> nn.Sequential | SparseInputNetwork:
+    """The evaluation-mode feature layers with each batch norm folded into its convolution,
+    the ReLUs after the pools (they commute) and contiguous memory: the same function, faster
+    on the CPU (ATen's im2col conv1 reads (N, C, H, W) about 1.5× faster than channels-last).
+    ``sparse_input``: the :class:`SparseInputNetwork` of the model instead."""
+    if sparse_input:
+        return SparseInputNetwork.from_model(model)
+    conv1, conv2 = _fused_layers(model)
+    return nn.Sequential(conv1, _PoolReLU(), *_tail(conv2))
+
+
+def _fc(fc: nn.Linear, feats: torch.Tensor) -> torch.Tensor:
+    """``fc`` of a batch of pool2 rows. A single row goes through as two (itself twice): MKL
+    rounds a one-row product (its GEMV kernel) otherwise than a GEMM, and an image's logits
+    should not depend on how many images came with it."""
+    return fc(feats.repeat(2, 1))[:1] if len(feats) == 1 else fc(feats)
 
 
 @torch.inference_mode()
 def extract_features(model: LocalizationCNN, images: np.ndarray, layer: str = "pool2",
-                     batch_size: int = 64, network: nn.Sequential | None = None) -> np.ndarray:
+                     batch_size: int = 64, network: nn.Sequential | SparseInputNetwork | None = None,
+                     sparse_input: bool = False) -> np.ndarray:
     """Features of (n, 224, 224, 3) uint8 images from ``pool2`` (6272-d) or ``fc`` (n_classes).
 
-    Pass ``network`` (from :func:`inference_network`) to reuse it across calls.
+    Pass ``network`` (from :func:`inference_network`, with the same ``sparse_input``) to reuse
+    it across calls. ``sparse_input=True`` evaluates conv1 over the non-zero pixels only
+    (:class:`SparseInputNetwork`): the same features to float rounding (not the dense path's
+    bits), bit for bit the same on every x86-64 CPU; about 3× faster on LiDAR 2.5D images
+    (5–10 % of the pixels non-zero), slower than the dense path beyond ~30 %.
     """
     if layer not in FEATURE_LAYERS:
         raise ValueError(f"layer must be one of {FEATURE_LAYERS}, got {layer!r}")
+    if network is not None and isinstance(network, SparseInputNetwork) != sparse_input:
+        raise ValueError(f"network is a {type(network).__name__}, but sparse_input={sparse_input}")
     model.eval()
-    net = inference_network(model) if network is None else network
+    net = inference_network(model, sparse_input) if network is None else network
     out = []
     for start in range(0, len(images), batch_size):
-        x = (images_to_tensor(images[start:start + batch_size]) - model.mean_image).contiguous(
-            memory_format=torch.channels_last)
-        feats = net(x).flatten(1)
-        out.append((feats if layer == "pool2" else model.fc(feats)).numpy())
+        batch = images[start:start + batch_size]
+        feats = net(batch) if sparse_input else net(images_to_tensor(batch) - model.mean_image).flatten(1)
+        out.append((feats if layer == "pool2" else _fc(model.fc, feats)).numpy())
     return np.concatenate(out) if out else np.zeros((0, 6272 if layer == "pool2" else model.fc.out_features))
 
 

@@ -33,6 +33,7 @@ from streetloc.controller import (
     wrap_angle,
 )
 from streetloc.io import write_depth_png, write_pcd, write_rgb_png
+from streetloc.odometry import OdometryModel, WheelOdometry
 from streetloc.params import DriveParams, SimulationParams
 from streetloc.robot import Robot
 from streetloc.sensors import Camera, Lidar, beam_directions, vertical_fov_deg
@@ -203,6 +204,11 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
     steps_per_tick = max(1, round(1.0 / (p.lidar.rate_hz * p.sim.timestep_s)))
     speed = c.cruise_speed_mps * drive.speed_scale
     g = ctx.robot.geometry
+    # The wheel encoders' own noise stream: the sensors' draws stay as they were.
+    o = p.odometry
+    odometry = WheelOdometry(OdometryModel(g.wheel_radius, g.track, o.slip_factor, o.wheel_noise_sigma,
+                                           o.wheel_scale_sigma),
+                             np.random.default_rng([drive.seed, street_index, 13]))
 
     res = StreetResult(drive_name, street_index)
     next_target, s_prev = 0, s_start
@@ -230,6 +236,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
                 res.avoidance_activations += 1
             was_avoiding = cmd.avoiding
         pb.stepSimulation(physicsClientId=ctx.client)
+        odometry.step(*ctx.robot.wheel_speeds(), p.sim.timestep_s)
         t = (step + 1) * p.sim.timestep_s
         pos, quat = ctx.robot.pose()
         s_now, e_now = street.to_street(pos[:2])
@@ -254,6 +261,7 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
                 "qx": float(quat[0]), "qy": float(quat[1]), "qz": float(quat[2]), "qw": float(quat[3]),
                 "street": street_index, "street_name": street.name, "s_m": float(s_now),
                 "lateral_m": float(e_now), "condition": drive.condition, "avoiding": int(was_avoiding),
+                "odom_x": odometry.x, "odom_y": odometry.y, "odom_yaw": odometry.yaw,
             })
             next_target += 1
         progress = sign * (s_now - s_start)

@@ -7,7 +7,9 @@ map's views as the LiDAR would see them in fog), ``lidar25d_fov/`` (the scan cut
 to the camera's view and depth range),
 ``lidar25d_fov_back/`` (the same for a camera facing backwards, in its own frame),
 ``fusion/`` (IHS RGB-D fusion), ``depth25d/`` (the depth image as a 2.5D
-image) and ``index.csv``, one row per frame of ``poses.csv``. Frames are
+image, sampled as ``images.depth_sampling`` says: at the LiDAR's beams × azimuth steps,
+like a scan, or dense), ``depth25d_dense/`` (all of the depth image, whatever the
+sampling, for comparison) and ``index.csv``, one row per frame of ``poses.csv``. Frames are
 independent and are processed in ``images.workers`` processes; each writes
 its own files, so the output does not depend on the number of workers.
 """
@@ -27,16 +29,24 @@ import pandas as pd
 from tqdm import tqdm
 
 from streetloc import exactmath
-from streetloc.depth25d import CameraModel, depth_to_25d_image, lidar_in_camera_view
+from streetloc.depth25d import (
+    CameraModel,
+    NoBeamReturnError,
+    beam_sampled_depth_to_25d_image,
+    depth_to_25d_image,
+    lidar_in_camera_view,
+)
 from streetloc.ihs import fuse_rgbd
 from streetloc.io import InputError, atomic_write_text, read_depth_png, read_pcd, read_rgb_png, write_rgb_png
 from streetloc.params import ImagesParams
 from streetloc.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lidar_to_25d_image
 
 log = logging.getLogger("streetloc.images")
-KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d")
+KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d",
+         "depth25d_dense")
 KIND_SENSOR = {"lidar25d": "lidar", "lidar25d_thinned": "lidar", "lidar25d_fov": "lidar",
-               "lidar25d_fov_back": "lidar", "fusion": "camera", "depth25d": "camera"}
+               "lidar25d_fov_back": "lidar", "fusion": "camera", "depth25d": "camera",
+               "depth25d_dense": "camera"}
 DRIVES = ("map", "query")
 POSE_COLUMNS = ("frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition")
 
@@ -55,6 +65,9 @@ class ImageSpecs:
     fusion_weight: float
     depth_stride: int
     thinned_beta: float
+    depth_sampling: str
+    beam_tolerance_deg: float
+    lidar_max_range_m: float
 
 
 def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
@@ -72,6 +85,9 @@ def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
         fusion_weight=p.fusion_weight,
         depth_stride=p.depth_stride,
         thinned_beta=p.thinned_beta,
+        depth_sampling=p.depth_sampling,
+        beam_tolerance_deg=p.beam_tolerance_deg,
+        lidar_max_range_m=lidar["max_range_m"],
     )
 
 
@@ -91,6 +107,22 @@ def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.
     # paper's PCA axes centre every scan on its centroid).
     view = replace(s.raster, forward=s.axes == "heading")
 
+    def dense_depth_image() -> np.ndarray:
+        if not (depth_m > 0).any():
+            return blank
+        return depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise, raster=view,
+                                  stride=s.depth_stride)
+
+    def depth_image() -> np.ndarray:
+        if s.depth_sampling == "dense":
+            return dense_depth_image()
+        try:
+            return beam_sampled_depth_to_25d_image(
+                depth_m, s.camera, s.axes, ground=s.ground, beams=s.beams, noise=s.noise, raster=view,
+                max_range_m=s.lidar_max_range_m, tolerance_deg=s.beam_tolerance_deg)
+        except NoBeamReturnError:  # no return on the LiDAR's beams (a blank or a too-near view)
+            return blank
+
     def lidar_image(pts: np.ndarray, raster: RasterSpec) -> np.ndarray:
         if not len(pts):
             return blank
@@ -109,9 +141,8 @@ def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.
         "fusion": lambda: fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m,
                                     depth_max_m=s.camera.depth_max_m, mode=s.fusion_mode,
                                     weight=s.fusion_weight, size_px=s.raster.size_px),
-        "depth25d": lambda: depth_to_25d_image(depth_m, s.camera, s.axes, ground=s.ground, noise=s.noise,
-                                               raster=view, stride=s.depth_stride)
-        if (depth_m > 0).any() else blank,
+        "depth25d": depth_image,
+        "depth25d_dense": dense_depth_image,
     }
     return {kind: makers[kind]() for kind in kinds}
 

@@ -36,12 +36,14 @@ import numpy as np
 import pandas as pd
 
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
+from streetloc.depth25d import CameraModel, depth_to_points
 from streetloc.images import KIND_SENSOR
 from streetloc.io import (
     InputError,
     atomic_dir,
     atomic_write_npz,
     atomic_write_text,
+    read_depth_png,
     read_npz,
     read_pcd,
     tum_lines,
@@ -72,6 +74,8 @@ class Mode:
     database_back: str | None = None  # the database view facing the other way ("rot180": turn the image)
     query: str | None = None
     thinned: str | None = None  # fog-thinned database views (with localize.thinned_views)
+    refines: str | None = None  # icp: the mode whose answers it refines
+    cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
 
 
 MODES: dict[str, Mode] = {
@@ -79,19 +83,29 @@ MODES: dict[str, Mode] = {
     "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
     "rgbd": Mode("cnn", "fusion", "fusion", None, "fusion"),
     "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d"),
+    "depth25d_dense": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d_dense"),
     "oracle": Mode("oracle"),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
     "scancontext": Mode("scancontext"),
-    "lidar_icp": Mode("icp"),
+    "lidar_icp": Mode("icp", refines="lidar", cloud="lidar"),
+    # The camera's depth cloud registered against the matched map scan: camera-only ICP.
+    "depth25d_icp": Mode("icp", refines="depth25d", cloud="depth"),
 }
+# The modes whose K nearest views the ``track`` stage filters over a drive.
+DISTANCE_MODES = ("paper", "lidar", "rgbd", "depth25d", "scancontext", "pixels")
+# ... and the ICP modes that refine their tracked estimates.
+TRACKED_MODES = DISTANCE_MODES + tuple(n for n, m in MODES.items() if m.kind == "icp")
+ICP_TARGETS = "icp_targets"  # ``<protocol>_icp_targets.npz``: the map scans as ICP targets
 PIXELS_SIZE = 56  # the `pixels` baseline's downsampled image side
 
 
 def query_sensor(name: str) -> str:
     """The query-drive recording a mode reads: ``lidar``, ``camera`` or only the ``poses``."""
     mode = MODES[name]
-    if mode.kind in ("scancontext", "icp"):
+    if mode.kind == "icp":
+        return "camera" if mode.cloud == "depth" else "lidar"
+    if mode.kind == "scancontext":
         return "lidar"
     if mode.kind == "oracle":
         return "poses"
@@ -125,18 +139,27 @@ def _turned_database(db: pd.DataFrame, turned_blocks: list[bool]) -> tuple:
             turned)
 
 
+# Image kinds that are mostly empty (2.5D rasters of points: ~5-10 % of pixels occupied),
+# whose features the CNN's first convolution computes over the occupied pixels only.
+SPARSE_KINDS = frozenset({"lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "depth25d",
+                          "depth25d_dense"})
+
+
 def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
-    """The function from images to the mode's feature rows."""
+    """The function from (images, their kind) to the mode's feature rows."""
     if mode.kind == "pixels":
-        def embed(imgs: np.ndarray) -> np.ndarray:
+        def embed(imgs: np.ndarray, kind: str) -> np.ndarray:
             return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
                              for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
         return embed
     model, _, _ = load_model(model_file)
-    net = inference_network(model)
+    nets: dict[bool, object] = {}
 
-    def embed(imgs: np.ndarray) -> np.ndarray:
-        return extract_features(model, imgs, p.feature_layer, p.batch_size, net)
+    def embed(imgs: np.ndarray, kind: str) -> np.ndarray:
+        sparse = kind in SPARSE_KINDS
+        if sparse not in nets:
+            nets[sparse] = inference_network(model, sparse_input=sparse)
+        return extract_features(model, imgs, p.feature_layer, p.batch_size, nets[sparse], sparse_input=sparse)
     return embed
 
 
@@ -153,7 +176,7 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
         imgs = load_images(db_images, db, kind)
         if turned and mode.database_back == "rot180":  # the 360° scan seen from the other heading
             imgs = np.ascontiguousarray(imgs[:, ::-1, ::-1])
-        feats.append(embed(imgs))
+        feats.append(embed(imgs, kind))
     return build_index(np.concatenate(feats), p.k, p.pca_dims, spec=index_spec(p))
 
 
@@ -182,10 +205,27 @@ def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.nda
     return out
 
 
+def neighbour_views(dist: np.ndarray, idx: np.ndarray, n_frames: int, turned_blocks: list[bool]
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Database rows → the track filter's views (``streetloc.track.MapViews``: map row ``i``,
+    turned round or not), each view once with its smallest distance, ``-1`` padded."""
+    turned = np.asarray(turned_blocks, dtype=np.int64)[idx // n_frames]
+    views = turned * n_frames + idx % n_frames
+    out_v = np.full(views.shape, -1, np.int64)
+    out_d = np.full(views.shape, np.inf, np.float32)
+    for q in range(len(views)):
+        _, first = np.unique(views[q], return_index=True)  # distances ascend: the first is the least
+        first = np.sort(first)
+        out_v[q, :len(first)], out_d[q, :len(first)] = views[q, first], dist[q, first]
+    return out_v, out_d
+
+
 def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
                   model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
-                  reuse_index: bool = False) -> pd.DataFrame:
-    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table.
+                  reuse_index: bool = False) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray] | None]:
+    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table, and
+    (CNN and pixels) each query's ``localize.track_neighbours`` nearest views and distances
+    (:func:`neighbour_views`).
 
     With ``index_file`` the database index is saved there, or, with ``reuse_index``, read
     from there instead of being rebuilt from the map images.
@@ -202,20 +242,24 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
         raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
     db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, turned_blocks)
     q_feats = (queries[["x", "y"]].to_numpy() if mode.kind == "oracle"
-               else embed(load_images(q_images, queries, mode.query)))
-    dist, idx = query_index(index, q_feats)
+               else embed(load_images(q_images, queries, mode.query), mode.query))
+    dist_all, idx_all = query_index(index, q_feats)
+    dist, idx = dist_all[:, :p.k], idx_all[:, :p.k]
     classes = np.unique(db["street"].to_numpy())
     pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
     top = idx[:, 0]
-    return result_table(queries, classes, pred_street, pred_xy, db_yaw[top], shares, db_frame[top],
-                        turned[top], db_xy[top], [" ".join(map(str, db_frame[row])) for row in idx],
-                        [" ".join(f"{d:.4f}" for d in row) for row in dist])
+    table = result_table(queries, classes, pred_street, pred_xy, db_yaw[top], shares, db_frame[top],
+                         turned[top], db_xy[top], [" ".join(map(str, db_frame[row])) for row in idx],
+                         [" ".join(f"{d:.4f}" for d in row) for row in dist])
+    near = None if mode.kind == "oracle" else neighbour_views(dist_all, idx_all, len(db), turned_blocks)
+    return table, near
 
 
 def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, q_raw: Path,
                          sensor_height_m: float, spec: ScanContextSpec, descriptors_file: Path | None = None,
-                         reuse: bool = False) -> pd.DataFrame:
+                         reuse: bool = False) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray]]:
     """Scan Context retrieval: the best candidate's position; its yaw plus the column shift's.
+    Also every candidate as a view (turned round when its shift is over 90°) with its distance.
 
     The map's descriptors are saved to ``descriptors_file`` (or read from it with ``reuse``)."""
     def describe(drive_dir: Path, rows: pd.DataFrame) -> np.ndarray:
@@ -231,17 +275,26 @@ def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, 
         if descriptors_file is not None:
             atomic_write_npz(descriptors_file, descriptors=descriptors)
     index = ScanContextIndex(descriptors, spec)
-    hits = [index.query(d) for d in describe(q_raw, queries)]
-    top = np.array([h[0] for h in hits])
+    ranked = [index.query_candidates(d) for d in describe(q_raw, queries)]  # best first
+    top = np.array([r[0][0] for r in ranked])
+    top_dist = np.array([r[1][0] for r in ranked])
+    top_yaw = np.array([r[2][0] for r in ranked])
     classes = np.unique(db["street"].to_numpy())
     pred_street = db["street"].to_numpy()[top]
     db_xy = db[["x", "y"]].to_numpy()
-    pred_yaw = _wrap(db["yaw"].to_numpy()[top] + np.array([h[2] for h in hits]))
+    pred_yaw = _wrap(db["yaw"].to_numpy()[top] + top_yaw)
     shares = (pred_street[:, None] == classes[None, :]).astype(float)
     frames = db["frame"].to_numpy()[top]
-    return result_table(queries, classes, pred_street, db_xy[top], pred_yaw, shares, frames,
-                        np.abs(np.array([h[2] for h in hits])) > math.pi / 2, db_xy[top],
-                        [str(f) for f in frames], [f"{h[1]:.4f}" for h in hits])
+    table = result_table(queries, classes, pred_street, db_xy[top], pred_yaw, shares, frames,
+                         np.abs(top_yaw) > math.pi / 2, db_xy[top],
+                         [str(f) for f in frames], [f"{d:.4f}" for d in top_dist])
+    k = max(len(r[0]) for r in ranked) if ranked else 0
+    views = np.full((len(ranked), k), -1, np.int64)
+    dists = np.full((len(ranked), k), np.inf, np.float32)
+    for q, (cand, dist, yaw) in enumerate(ranked):
+        views[q, :len(cand)] = np.where(np.abs(yaw) > math.pi / 2, len(db), 0) + cand
+        dists[q, :len(cand)] = dist
+    return table, (views, dists)
 
 
 def map_icp_targets(db: pd.DataFrame, db_raw: Path, frames: np.ndarray, spec: IcpSpec,
@@ -268,19 +321,40 @@ def map_icp_targets(db: pd.DataFrame, db_raw: Path, frames: np.ndarray, spec: Ic
     return targets
 
 
+def query_cloud(q_raw: Path, frame: int, cloud: str, camera: CameraModel | None, max_range_m: float
+                ) -> np.ndarray:
+    """A query frame's points in the LiDAR frame: its scan, or its depth image back-projected
+    (every second pixel) within the LiDAR's range."""
+    if cloud == "lidar":
+        return read_pcd(q_raw / "lidar" / f"{frame:06d}.pcd")
+    grid, valid = depth_to_points(read_depth_png(q_raw / "depth" / f"{frame:06d}.png"), camera, 2)
+    pts = grid[valid]
+    return pts[np.linalg.norm(pts, axis=1) <= max_range_m]
+
+
 def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
                     q_raw: Path, spec: IcpSpec, targets_file: Path | None = None,
-                    reuse: bool = False) -> pd.DataFrame:
-    """The ``lidar`` mode's estimates refined by point-to-plane ICP against the top-1 map scan
-    (its targets saved to or read from ``targets_file``: :func:`map_icp_targets`)."""
+                    reuse: bool = False, cloud: str = "lidar", sensors: dict | None = None) -> pd.DataFrame:
+    """A mode's estimates refined by point-to-plane ICP of the query's ``cloud`` (its LiDAR
+    scan, or its camera's depth cloud: :func:`query_cloud`) against the top-1 map scan,
+    initialised from the match (turned round by 180° when the match was a turned view)
+    (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`)."""
     db_by_frame = db.set_index("frame")
     out = table.copy()
     targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
+    camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
+    max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
     xs, ys, yaws, fitness = [], [], [], []
     for qf, mf, turned in zip(table["query_frame"], table["top1_frame"], table["top1_turned"]):
-        q_pts = read_pcd(q_raw / "lidar" / f"{int(qf):06d}.pcd")
-        rel, fit = icp_relative_pose(q_pts, targets[int(mf)], yaw_matrix(math.pi if turned else 0.0), spec)
+        q_pts = query_cloud(q_raw, int(qf), cloud, camera, max_range)
         row = db_by_frame.loc[int(mf)]
+        if len(q_pts) < 3:  # nothing to register (a blank depth image): keep the match's pose
+            xs.append(float(row["x"]))
+            ys.append(float(row["y"]))
+            yaws.append(float(_wrap(np.array(row["yaw"] + (math.pi if turned else 0.0)))))
+            fitness.append(0.0)
+            continue
+        rel, fit = icp_relative_pose(q_pts, targets[int(mf)], yaw_matrix(math.pi if turned else 0.0), spec)
         xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
         xs.append(xy[0])
         ys.append(xy[1])
@@ -311,67 +385,88 @@ def trajectory_tum(table: pd.DataFrame, query_poses: pd.DataFrame, db_poses: pd.
 def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.DataFrame, q_raw: Path,
                  q_images: Path, models_dir: Path, protocol: str, p: LocalizeParams, sensors: dict,
                  index_dir: Path | None = None, reuse_indexes: bool = False,
-                 modes: tuple[str, ...] = tuple(MODES)) -> dict[str, pd.DataFrame]:
+                 modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None
+                 ) -> dict[str, pd.DataFrame]:
     """The per-query table of each of ``modes`` for one database and one set of queries.
 
-    With ``index_dir`` each mode's database index (for ``lidar_icp``: the map scans as ICP
-    targets) is saved there as ``<protocol>_<mode>.npz`` (or, with ``reuse_indexes``, read
-    from there: the robustness variants search the same map as the ``localize`` stage did).
-    ``lidar_icp`` refines the ``lidar`` mode's answers, so it needs that mode too.
+    With ``index_dir`` each mode's database index (for the ICP modes: the map scans as ICP
+    targets, ``<protocol>_icp_targets.npz``) is saved there as ``<protocol>_<mode>.npz`` (or,
+    with ``reuse_indexes``, read from there: the robustness variants search the same map as
+    the ``localize`` stage did). An ICP mode refines another mode's answers, so it needs
+    that mode too. With ``neighbours`` (a dict) each of :data:`DISTANCE_MODES` asked for
+    leaves there its (views, distances) of every query (:func:`neighbour_views`).
     """
-    if "lidar_icp" in modes and "lidar" not in modes:
-        raise ValueError("mode lidar_icp refines mode lidar's answers: ask for both")
+    for name in modes:
+        needed = MODES[name].refines
+        if needed is not None and needed not in modes:
+            raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
     sensor_height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     tables: dict[str, pd.DataFrame] = {}
     for name, mode in MODES.items():
         if name not in modes:
             continue
         index_file = index_dir / f"{protocol}_{name}.npz" if index_dir is not None else None
+        near = None
         if mode.kind == "scancontext":
-            tables[name] = localize_scancontext(db, db_raw, queries, q_raw, sensor_height,
-                                                ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]),
-                                                index_file, reuse_indexes)
+            tables[name], near = localize_scancontext(
+                db, db_raw, queries, q_raw, sensor_height,
+                ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]), index_file, reuse_indexes)
         elif mode.kind == "icp":
-            tables[name] = refine_with_icp(tables["lidar"], db, db_raw, queries, q_raw, IcpSpec(),
-                                           index_file, reuse_indexes)
+            targets = index_dir / f"{protocol}_{ICP_TARGETS}.npz" if index_dir is not None else None
+            # One mode makes the targets file, the next ones read it.
+            reuse = reuse_indexes or (targets is not None and targets.is_file())
+            tables[name] = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw, IcpSpec(),
+                                           targets, reuse, mode.cloud, sensors)
         else:
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():
                 raise InputError(f"{model_file}: missing (run the train stage first)")
-            tables[name] = localize_mode(mode, db, db_images, queries, q_images, model_file, p,
-                                         index_file, reuse_indexes)
+            tables[name], near = localize_mode(mode, db, db_images, queries, q_images, model_file, p,
+                                               index_file, reuse_indexes)
+        if neighbours is not None and name in DISTANCE_MODES and near is not None:
+            neighbours[name] = near
     return tables
 
 
+def write_neighbours(path: Path, query_frames: np.ndarray, map_frames: np.ndarray,
+                     near: tuple[np.ndarray, np.ndarray]) -> None:
+    """A mode's nearest views per query (``streetloc.track`` reads them): ``views`` (q, K,
+    map row + n_map · turned, -1 padded), ``distances`` (q, K), and the frames they index."""
+    atomic_write_npz(path, query_frames=np.asarray(query_frames, np.int64),
+                     map_frames=np.asarray(map_frames, np.int64), views=near[0].astype(np.int64),
+                     distances=near[1].astype(np.float32))
+
+
 def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images_dir: Path,
-                       models_dir: Path, queries_dir: Path, trajectories_dir: Path, index_dir: Path) -> None:
-    """Per-query tables and trajectories of every mode and protocol; the ``drives``
-    protocol's map indexes under ``index_dir`` (read again by the robustness stages)."""
+                       models_dir: Path, queries_dir: Path, index_dir: Path, neighbours_dir: Path) -> None:
+    """Per-query tables of every mode and protocol; the ``drives`` protocol's map indexes
+    under ``index_dir`` (read again by the robustness stages) and its modes' nearest views
+    under ``neighbours_dir`` (read by the track stage)."""
     set_deterministic(tp.seed, tp.threads)
     map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
-    poses = {}
     for drive in ("map", "query"):
         path = raw_dir / drive / "poses.csv"
         if not path.is_file():
             raise InputError(f"{path}: missing (run the simulate stage first)")
-        poses[drive] = pd.read_csv(path)
     if not (raw_dir / "map" / "sensors.json").is_file():
         raise InputError(f"{raw_dir / 'map' / 'sensors.json'}: missing (run the simulate stage first)")
     sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
-    with atomic_dir(queries_dir) as tmp_q, atomic_dir(trajectories_dir) as tmp_t, \
-            atomic_dir(index_dir) as tmp_i:
+    with atomic_dir(queries_dir) as tmp_q, atomic_dir(index_dir) as tmp_i, \
+            atomic_dir(neighbours_dir) as tmp_n:
         for protocol in PROTOCOLS:
             db, db_drive, queries, q_drive = protocol_frames(protocol, map_index, query_index,
                                                              tp.split_train_fraction, tp.split_seed)
+            near: dict = {}
             tables = localize_all(db, raw_dir / db_drive, images_dir / db_drive, queries, raw_dir / q_drive,
                                   images_dir / q_drive, models_dir, protocol, p, sensors,
-                                  tmp_i if protocol == "drives" else None)
+                                  tmp_i if protocol == "drives" else None,
+                                  neighbours=near if protocol == "drives" else None)
             for name, table in tables.items():
                 atomic_write_text(tmp_q / f"{protocol}_{name}.csv",
                                   table.to_csv(index=False, float_format="%.6f"))
                 acc = (table["pred_street"] == table["true_street"]).mean()
                 log.info("%s / %s: %d queries, street accuracy %.3f, mean error %.2f m", protocol, name,
                          len(table), acc, table["error_m"].mean())
-                if protocol == "drives":
-                    atomic_write_text(tmp_t / f"{name}.tum",
-                                      trajectory_tum(table, poses[q_drive], poses[db_drive]))
+            for name, arrays in near.items():
+                write_neighbours(tmp_n / f"{protocol}_{name}.npz", queries["frame"].to_numpy(),
+                                 db["frame"].to_numpy(), arrays)

@@ -142,6 +142,15 @@ class ControllerParams(_Section):
     track_slip_factor: float = Field(3.0, ge=1.0, le=6.0)
 
 
+class OdometryParams(_Section):
+    """Wheel odometry (streetloc/odometry.py): the skid-steer model and its seeded errors."""
+
+    # The model's effective-track factor χ (calibrated like the controller's, not read from it).
+    slip_factor: float = Field(3.0, ge=1.0, le=6.0)
+    wheel_noise_sigma: float = Field(0.02, ge=0.0, le=0.5)  # relative, per wheel and physics step
+    wheel_scale_sigma: float = Field(0.01, ge=0.0, le=0.2)  # relative, per wheel side and drive
+
+
 class DriveParams(_Section):
     """One recorded drive (paper II-J)."""
 
@@ -194,6 +203,10 @@ class ImagesParams(_Section):
     fusion_mode: Literal["replace", "blend"] = "replace"
     fusion_weight: float = Field(1.0, ge=0.0, le=1.0)
     depth_stride: int = Field(2, ge=1, le=16)
+    # depth25d images: the depth image resampled at the LiDAR's beams × azimuth steps
+    # (lidar_beams: like-with-like with the LiDAR map) or all of it (dense, as depth25d_dense).
+    depth_sampling: Literal["dense", "lidar_beams"] = "lidar_beams"
+    beam_tolerance_deg: float = Field(0.3, gt=0.0, le=5.0)  # a depth pixel's distance from a beam
     # Extinction (1/m) of the thinned LiDAR views (lidar25d_thinned: the scan as fog
     # would thin it); 0: none are made.
     thinned_beta: float = Field(0.015, ge=0.0, le=1.0)
@@ -231,6 +244,19 @@ class LocalizeParams(_Section):
     hnsw_m: int = Field(32, ge=4, le=128)
     hnsw_ef_construction: int = Field(80, ge=8, le=1024)
     hnsw_ef_search: int = Field(64, ge=1, le=4096)
+    # Nearest database views (and distances) kept per query for the track stage.
+    track_neighbours: int = Field(100, ge=1, le=10000)
+
+
+class TrackParams(_Section):
+    """The ``track`` stage: a Bayes filter over the map's views along each query drive."""
+
+    motion_sigma_m: float = Field(0.25, ge=0.0, le=20.0)  # along-street spread per update
+    motion_sigma_per_m: float = Field(0.1, ge=0.0, le=5.0)  # plus this per metre of odometry
+    kidnap_probability: float = Field(0.005, ge=0.0, le=0.5)  # mass spread uniformly per update
+    temperature: float = Field(0.8, gt=0.0, le=100.0)  # likelihood exp(-z / T), z the normalised distance
+    estimate: Literal["mode", "mean"] = "mean"
+    mean_window_m: float = Field(2.0, ge=0.0, le=50.0)  # mean: over the mode's views this close
 
 
 class RobustnessParams(_Section):
@@ -253,6 +279,7 @@ class SimulationParams(_Section):
     controller: ControllerParams = ControllerParams()
     drives: DrivesParams = DrivesParams()
     sim: SimParams = SimParams()
+    odometry: OdometryParams = OdometryParams()
 
 
 class Params(_Section):
@@ -265,15 +292,18 @@ class Params(_Section):
     controller: ControllerParams = ControllerParams()
     drives: DrivesParams = DrivesParams()
     sim: SimParams = SimParams()
+    odometry: OdometryParams = OdometryParams()
     images: ImagesParams = ImagesParams()
     train: TrainParams = TrainParams()
     localize: LocalizeParams = LocalizeParams()
+    track: TrackParams = TrackParams()
     robustness: RobustnessParams = RobustnessParams()
 
     @property
     def simulation(self) -> SimulationParams:
         return SimulationParams(world=self.world, robot=self.robot, lidar=self.lidar, camera=self.camera,
-                                controller=self.controller, drives=self.drives, sim=self.sim)
+                                controller=self.controller, drives=self.drives, sim=self.sim,
+                                odometry=self.odometry)
 
     @model_validator(mode="after")
     def _check_consistency(self) -> Params:

@@ -17,7 +17,10 @@ PAPER_TABLE_III = [
     ("Paper: RGB-D & LiDAR", "CNN + PCA + KNN", "98.15 %", "1.36 m", "0.25", "300 data"),
 ]
 MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5D → LiDAR 2.5D",
-             "rgbd": "IHS fusion → IHS fusion", "depth25d": "LiDAR 2.5D (camera view) → depth-2.5D",
+             "rgbd": "IHS fusion → IHS fusion",
+             "depth25d": "LiDAR 2.5D (camera view) → depth-2.5D sampled at the LiDAR's beams",
+             "depth25d_dense": "LiDAR 2.5D (camera view) → depth-2.5D, all depth pixels",
+             "depth25d_icp": "`depth25d` + point-to-plane ICP of the depth cloud (camera only)",
              "oracle": "true position → nearest map frame",
              "pixels": "LiDAR 2.5D pixels (56×56, no CNN) → same", "scancontext": "Scan Context on the scans",
              "lidar_icp": "`lidar` + point-to-plane ICP"}
@@ -25,7 +28,8 @@ MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5
 
 ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels",
               "scancontext": "Scan Context (ring key + column shift)",
-              "lidar_icp": "CNN + K-NN + ICP (Open3D)"}
+              "lidar_icp": "CNN + K-NN + ICP (Open3D)", "depth25d_icp": "CNN + K-NN + ICP (Open3D)"}
+TRACKED_ALGORITHM = " + Bayes filter on wheel odometry"
 
 
 SCAN_CONTEXT_NOTE = (
@@ -63,14 +67,36 @@ def _reading(m: dict) -> str:
         f"* `random70` (the paper's protocol) gives {r[best]['street_accuracy']:.3f} accuracy and MED "
         f"{r[best]['med_m']:.2f} m for `{best}`: every test frame has its neighbours 0.5 m away in the "
         f"database, so this protocol measures interpolation between recorded frames, not relocalization.",
-        f"* Camera-only localization in the LiDAR map (`depth25d`): street accuracy "
-        f"{d['depth25d']['street_accuracy']:.3f}, MED {d['depth25d']['med_m']:.1f} m. The depth camera's "
-        "wedge is dense and reaches 40 m where the VLP-16-like scan is sparse (16 rings), so the two "
-        "2.5D images differ in texture even where they see the same walls.",
+        *_camera_reading(m),
         f"* Oracle street accuracy {o['street_accuracy']:.3f}: near intersections the nearest map frame can "
         "lie on the crossing street, so a street label is ambiguous there even with the true position.",
     ]
     return "\n".join(lines)
+
+
+def _camera_reading(m: dict) -> list[str]:
+    """What turned the paper's test stage (camera only, in the LiDAR map) into one that works."""
+    d, t = m["drives"], m.get("drives_tracked", {})
+    lines = [
+        f"* Camera-only localization in the LiDAR map, one frame at a time: the dense depth wedge as a "
+        f"2.5D image (`depth25d_dense`) reaches street accuracy {d['depth25d_dense']['street_accuracy']:.3f} "
+        f"(MED {d['depth25d_dense']['med_m']:.1f} m) — it is dense and reaches 40 m where the 16-ring scan "
+        f"is sparse, so the two images differ in texture even where they see the same walls. Sampled at the "
+        f"LiDAR's own beams × azimuth steps (`depth25d`), the same camera reaches "
+        f"{d['depth25d']['street_accuracy']:.3f} (MED {d['depth25d']['med_m']:.1f} m, Recall@1 5 m "
+        f"{d['depth25d']['recall1_5m']:.3f}): like-with-like images, no retraining."]
+    if "depth25d" in t:
+        td, ti = t["depth25d"], t.get("depth25d_icp", {})
+        lines.append(
+            f"* Over the drive (`drives_tracked`: a Bayes filter over the map's views on the wheel "
+            f"odometry, every street started with no prior) the camera alone reaches street accuracy "
+            f"{td['street_accuracy']:.3f}, Recall@1 5 m {td['recall1_5m']:.3f}, MED {td['med_m']:.2f} m, "
+            f"a lasting fix after {td['first_fix_m']:.1f} m on average"
+            + (f"; registering its depth cloud to the matched map scan (`depth25d_icp`) brings MED to "
+               f"{ti['med_m']:.2f} m (median {ti['median_m']:.2f} m)." if ti else ".")
+            + " A single frame of a 57° camera holds too little to tell places apart; a few tens of metres "
+              "of consistent matches along the odometry do.")
+    return lines
 
 
 def _robustness_section(rob: dict) -> list[str]:
@@ -130,7 +156,12 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
             "Algorithms": ALGORITHMS.get(mode, "CNN (Table I) + K-NN"),
             "Accuracy": f"{v['street_accuracy'] * 100:.2f} %", "Mean error": f"{v['med_m']:.2f} m",
             "MSE": f"{v['paper_mse']:.3f}", "Amount of data": f"{v['n_queries']} queries"}
-           for mode, v in d.items()])
+           for mode, v in d.items()]
+        + [{"Data": f"ours, tracked `{mode}`: {MODE_DATA[mode]}",
+            "Algorithms": ALGORITHMS.get(mode, "CNN (Table I) + K-NN") + TRACKED_ALGORITHM,
+            "Accuracy": f"{v['street_accuracy'] * 100:.2f} %", "Mean error": f"{v['med_m']:.2f} m",
+            "MSE": f"{v['paper_mse']:.3f}", "Amount of data": f"{v['n_queries']} queries"}
+           for mode, v in metrics.get("drives_tracked", {}).items()])
     full = []
     for protocol, modes in metrics.items():
         for mode, v in modes.items():
@@ -146,8 +177,10 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         "stage from `reports/metrics.json`; every figure comes from the params listed at the end.",
         "## Comparison (like the paper's Table III)",
         "Our rows: `drives` protocol (database: the map drive; queries: a separate drive 1 m to the side, "
-        "half a spacing shifted, two streets driven the other way). Accuracy: street classification. Mean "
-        "error: MED (eq. 10). MSE: eq. 12 on the street votes (see `streetloc/metrics.py`).",
+        "half a spacing shifted, two streets driven the other way), one frame at a time; the `tracked` "
+        "rows filter the same matches over the drive (`drives_tracked`, `streetloc/track.py`). Accuracy: "
+        "street classification. Mean error: MED (eq. 10). MSE: eq. 12 on the street votes (tracked: on "
+        "the posterior's mass per street; see `streetloc/metrics.py`).",
         _md_table(table3),
         SCAN_CONTEXT_NOTE,
         "## Reading",

@@ -130,6 +130,14 @@ class Robot:
                                            forces=[self.params.motor_force_nm] * len(self.wheels),
                                            physicsClientId=self.client)
 
+    def wheel_speeds(self) -> tuple[float, float]:
+        """Measured angular speeds (rad/s) of the left and right wheel pairs (each pair's mean),
+        as the wheel encoders read them."""
+        states = self._pb.getJointStates(self.body, self.wheels, physicsClientId=self.client)
+        left = [s[1] for j, s in zip(self.wheels, states) if WHEEL_NAMES[j].endswith("left")]
+        right = [s[1] for j, s in zip(self.wheels, states) if not WHEEL_NAMES[j].endswith("left")]
+        return sum(left) / len(left), sum(right) / len(right)
+
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Base position (3,) and orientation quaternion (x, y, z, w)."""
         pos, quat = self._pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)

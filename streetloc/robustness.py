@@ -40,10 +40,11 @@ log = logging.getLogger("streetloc.robustness")
 
 
 def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, index_dir, queries_dir,
-                           work_dir, out_json) -> None:
+                           tracked_dir, work_dir, out_json) -> None:
     """Record (or fault) the variant's query drive, make the images its changed sensors feed,
-    localize it in every mode against the clear map (the ``localize`` stage's map indexes);
-    write the metrics (same keys as ``metrics.json``)."""
+    localize it in every mode against the clear map (the ``localize`` stage's map indexes) and
+    track it (the ``track`` stage's filter, on the variant drive's own odometry); write the
+    metrics (same keys as ``metrics.json``; the tracked modes as ``<mode>@tracked``)."""
     import json
     import shutil
 
@@ -54,8 +55,10 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
     from streetloc.faults import SENSOR_FILES, fault_recording, same_recording_of, same_trajectory
     from streetloc.images import make_drive_images
     from streetloc.io import InputError, atomic_dir, atomic_write_text, to_json
-    from streetloc.localize import MODES, localize_all, query_sensor
+    from streetloc.localize import ICP_TARGETS, MODES, TRACKED_MODES, localize_all, query_sensor
     from streetloc.simulate import simulate
+    from streetloc.track import TrackSpec
+    from streetloc.tracking import track_all
     from streetloc.train import read_index
 
     overrides = variant_overrides(name)
@@ -85,19 +88,33 @@ def run_robustness_variant(params, name: str, raw_dir, images_dir, models_dir, i
         make_drive_images(q_raw, tmp / "images" / "query", variant.images, kinds)
         queries = pd.read_csv(tmp / "images" / "query" / "index.csv")
         sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
-        tables = localize_all(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map", queries,
+        db = read_index(images_dir, "map")
+        near: dict = {}
+        tables = localize_all(db, raw_dir / "map", images_dir / "map", queries,
                               q_raw, tmp / "images" / "query", models_dir, "drives", params.localize, sensors,
-                              index_dir, reuse_indexes=True, modes=rerun)
+                              index_dir, reuse_indexes=True, modes=rerun, neighbours=near)
+        poses_path = (q_raw if (q_raw / "poses.csv").is_file() else clear_raw) / "poses.csv"
+        tracked = track_all(db, queries, pd.read_csv(poses_path), near,
+                            TrackSpec(**params.track.model_dump()), raw_dir / "map", q_raw, sensors,
+                            index_dir / f"drives_{ICP_TARGETS}.npz", True, poses_path)
         for mode in MODES:
             if mode not in tables:
                 path = queries_dir / f"drives_{mode}.csv"
                 if not path.is_file():
                     raise InputError(f"{path}: missing (run the localize stage first)")
                 tables[mode] = pd.read_csv(path)
+        for mode in TRACKED_MODES:
+            if mode not in tracked:
+                path = tracked_dir / f"{mode}.csv"
+                if not path.is_file():
+                    raise InputError(f"{path}: missing (run the track stage first)")
+                tracked[mode] = pd.read_csv(path)
         atomic_write_text(tmp / "modes.json", to_json({
             "run": list(rerun), "from_clear_drive": [m for m in MODES if m not in rerun],
             "unchanged_recordings": sorted(unchanged)}))
-        atomic_write_text(out_json, to_json({mode: table_metrics(tables[mode]) for mode in MODES}))
+        metrics = {mode: table_metrics(tables[mode]) for mode in MODES}
+        metrics.update({f"{mode}@tracked": table_metrics(tracked[mode]) for mode in TRACKED_MODES})
+        atomic_write_text(out_json, to_json(metrics))
 
 
 @dataclass(frozen=True)
@@ -109,18 +126,19 @@ class _VariantTask:
     models_dir: Path
     index_dir: Path
     queries_dir: Path
+    tracked_dir: Path
     work_dir: Path
     out_json: Path
 
 
 def _run_variant_task(task: _VariantTask) -> str:
     run_robustness_variant(task.params, task.name, task.raw_dir, task.images_dir, task.models_dir,
-                           task.index_dir, task.queries_dir, task.work_dir, task.out_json)
+                           task.index_dir, task.queries_dir, task.tracked_dir, task.work_dir, task.out_json)
     return task.name
 
 
 def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Path, index_dir: Path,
-                         queries_dir: Path, data_out: Path, reports_out: Path) -> None:
+                         queries_dir: Path, tracked_dir: Path, data_out: Path, reports_out: Path) -> None:
     """Every variant of ``robustness.variants``: ``data_out/<variant>/`` (its recordings, images
     and ``modes.json``) and ``reports_out/<variant>.json`` (its metrics), both replaced
     atomically as a whole."""
@@ -136,7 +154,7 @@ def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Pa
     # Re-recorded variants first: they take longest, and the pool then ends evenly.
     order = sorted(params.robustness.variants, key=lambda v: "condition" not in variant_overrides(v))
     with atomic_dir(data_out) as tmp_data, atomic_dir(reports_out) as tmp_reports:
-        tasks = [_VariantTask(inner, v, raw_dir, images_dir, models_dir, index_dir, queries_dir,
+        tasks = [_VariantTask(inner, v, raw_dir, images_dir, models_dir, index_dir, queries_dir, tracked_dir,
                               tmp_data / v, tmp_reports / f"{v}.json") for v in order]
         with contextlib.ExitStack() as stack:
             bar = stack.enter_context(tqdm(total=len(tasks), desc="robustness", unit="variant", disable=None))

@@ -15,12 +15,15 @@ from streetloc.plots import robustness_figure
 
 def run_robustness_summary(variants: tuple[str, ...], metrics_path: Path, variants_dir: Path,
                            out_json: Path, plots_dir: Path) -> None:
-    """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``),
+    """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``;
+    the tracked modes as ``<mode>@tracked``),
     a CSV per mode for the DVC plots, and a PNG."""
     for path in [metrics_path] + [variants_dir / f"{v}.json" for v in variants]:
         if not path.is_file():
             raise InputError(f"{path}: missing (run the robustness stages first)")
-    data = {"clear": json.loads(metrics_path.read_text())["drives"]}
+    clear = json.loads(metrics_path.read_text())
+    data = {"clear": {**clear["drives"],
+                      **{f"{m}@tracked": v for m, v in clear.get("drives_tracked", {}).items()}}}
     data.update({v: json.loads((variants_dir / f"{v}.json").read_text()) for v in variants if v != "clear"})
     atomic_write_text(out_json, to_json(data))
     with atomic_dir(plots_dir) as tmp:

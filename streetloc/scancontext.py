@@ -83,13 +83,19 @@ class ScanContextIndex:
         self.descriptors, self.spec = descriptors, spec
         self.tree = cKDTree(ring_key(descriptors))
 
-    def query(self, desc: np.ndarray) -> tuple[int, float, float]:
-        """(database index, distance, yaw of the query relative to the match in radians)."""
+    def query_candidates(self, desc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ring-key candidates, best first: (database indices, distances, yaws of the query
+        relative to each in radians). Ties keep the ring-key order."""
         k = min(self.spec.candidates, len(self.descriptors))
         _, cand = self.tree.query(ring_key(desc), k=k)
         cand = np.atleast_1d(cand)
         dist, shift = column_shift_distance(desc, self.descriptors[cand])
-        best = int(np.argmin(dist))
+        order = np.argsort(dist, kind="stable")
         # Query column j matched database column j + shift: the query's yaw is −shift sectors.
-        yaw = -shift[best] * 2 * np.pi / self.spec.sectors
-        return int(cand[best]), float(dist[best]), float((yaw + np.pi) % (2 * np.pi) - np.pi)
+        yaw = -shift[order] * 2 * np.pi / self.spec.sectors
+        return cand[order].astype(np.int64), dist[order], (yaw + np.pi) % (2 * np.pi) - np.pi
+
+    def query(self, desc: np.ndarray) -> tuple[int, float, float]:
+        """(database index, distance, yaw of the query relative to the match in radians)."""
+        cand, dist, yaw = self.query_candidates(desc)
+        return int(cand[0]), float(dist[0]), float(yaw[0])

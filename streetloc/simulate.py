@@ -10,6 +10,15 @@ Per drive, under ``<out>/<drive>/``: ``rgb/``, ``depth/``, ``lidar/`` frames,
 (camera intrinsics, sensor mounts, LiDAR pattern); a drive's sensor faults are
 applied to its recorded frames (:mod:`streetloc.faults`). The drive's clock runs on
 from street to street; the transfer between streets is not recorded.
+
+``poses.csv`` columns: ``frame``, ``time_s``; the ground truth ``x y z`` (base, world
+frame, m), ``roll pitch yaw`` (rad) and the quaternion ``qx qy qz qw``; ``street``,
+``street_name``, ``s_m`` (arc length along the street) and ``lateral_m`` (left of its
+centreline); ``condition``; ``avoiding`` (1 while the Braitenberg avoidance acts);
+``segment``: the continuous recording the frame belongs to (each street is driven as one,
+the robot placed at its start with no knowledge of where: a localizer starts afresh);
+``odom_x odom_y odom_yaw``: wheel odometry (:mod:`streetloc.odometry`) in the segment's own
+frame, (0, 0, 0) where it starts — no ground truth enters it.
 """
 
 from __future__ import annotations
@@ -41,7 +50,8 @@ log = logging.getLogger("streetloc.simulate")
 
 DRIVES = ("map", "query")
 POSE_COLUMNS = ["frame", "time_s", "x", "y", "z", "roll", "pitch", "yaw", "qx", "qy", "qz", "qw",
-                "street", "street_name", "s_m", "lateral_m", "condition", "avoiding"]
+                "street", "street_name", "s_m", "lateral_m", "condition", "avoiding",
+                "segment", "odom_x", "odom_y", "odom_yaw"]
 TRANSFER_GAP_S = 1.0
 
 
@@ -117,13 +127,14 @@ def _merge_drive(params: SimulationParams, drive: str, parts: list[StreetResult]
     for sub in ("rgb", "depth", "lidar"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     rows, clock, frame = [], 0.0, 0
-    for res in parts:
+    for segment, res in enumerate(parts):
         src = out / f".street{res.street}"
         for rec in res.frames:
             name, new = f"{rec['local']:05d}", f"{frame:06d}"
             for sub, ext in (("rgb", "png"), ("depth", "png"), ("lidar", "pcd")):
                 os.replace(src / sub / f"{name}.{ext}", out / sub / f"{new}.{ext}")
-            rows.append({**rec, "frame": frame, "time_s": round(clock + rec["time_s"], 6)})
+            rows.append({**rec, "frame": frame, "time_s": round(clock + rec["time_s"], 6),
+                         "segment": segment})
             frame += 1
         shutil.rmtree(src)
         clock += res.duration_s + TRANSFER_GAP_S

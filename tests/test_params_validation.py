@@ -64,6 +64,15 @@ BAD_PARAMS = [
     ("localize.pca_dims", -1, "allowed range [0,"),
     ("localize.index", "annoy", "expected one of brute, kdtree, hnsw"),
     ("localize.hnsw_ef_search", 0, "allowed range [1,"),
+    ("localize.track_neighbours", 0, "allowed range [1,"),
+    ("odometry.wheel_noise_sigma", -0.1, "allowed range [0.0,"),
+    ("odometry.slip_factor", 0.5, "allowed range [1.0,"),
+    ("images.depth_sampling", "sparse", "expected one of dense, lidar_beams"),
+    ("images.beam_tolerance_deg", 0.0, "allowed range (0.0,"),
+    ("track.temperature", 0.0, "allowed range (0.0,"),
+    ("track.estimate", "median", "expected one of mode, mean"),
+    ("track.kidnap_probability", 0.9, "allowed range [0.0, 0.5]"),
+    ("track.window", 3, "unknown key"),
     ("robustness.variants", ["snowstorm"], "unknown variant 'snowstorm'"),
     ("robustness.variants", [], "expected a non-empty list of strings"),
     ("robustness.variants", ["fog", "fog"], "expected distinct values"),
@@ -93,7 +102,8 @@ def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed)
         assert f"got {value!r}" in msg
 
 
-STAGES = ["simulate", "images", "train", "localize", "evaluate", "robustness", "robustness_summary", "report"]
+STAGES = ["simulate", "images", "train", "localize", "track", "evaluate", "robustness", "robustness_summary",
+          "report"]
 
 
 @pytest.mark.parametrize("stage", STAGES)

@@ -182,18 +182,24 @@ def _tum(path: Path) -> list[list[str]]:
     return [ln.split() for ln in path.read_text().splitlines() if not ln.startswith("#")]
 
 
+ALL_MODES = {"paper", "lidar", "rgbd", "depth25d", "depth25d_dense", "oracle", "pixels", "scancontext",
+             "lidar_icp", "depth25d_icp"}
+TRACKED = {"paper", "lidar", "rgbd", "depth25d", "pixels", "scancontext", "lidar_icp", "depth25d_icp"}
+
+
 def test_metrics_cover_every_mode_and_protocol(clone: Path):
     metrics = json.loads((clone / "reports" / "metrics.json").read_text())
-    assert set(metrics) == {"drives", "random70"}
+    assert set(metrics) == {"drives", "random70", "drives_tracked"}
     for protocol, modes in metrics.items():
-        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle", "pixels", "scancontext",
-                              "lidar_icp"}
+        assert set(modes) == (TRACKED if protocol == "drives_tracked" else ALL_MODES), protocol
         for mode, values in modes.items():
-            assert set(values) == METRIC_KEYS, (protocol, mode)
+            keys = METRIC_KEYS | ({"first_fix_m"} if protocol == "drives_tracked" else set())
+            assert set(values) == keys, (protocol, mode)
             assert values["n_queries"] > 0 and 0.0 <= values["street_accuracy"] <= 1.0
     # The oracle is the floor of every retrieval's mean error (ICP refines past it).
     drives = metrics["drives"]
-    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives if m != "lidar_icp")
+    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives if "_icp" not in m)
+    assert all(metrics["drives_tracked"][m]["n_queries"] == drives[m]["n_queries"] for m in TRACKED)
     report = (clone / "reports" / "report.md").read_text()
     assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
 
@@ -202,7 +208,7 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
     import numpy as np
 
     gt = _tum(clone / "data" / "raw" / "query" / "groundtruth.tum")
-    for mode in ("paper", "lidar", "rgbd", "depth25d", "oracle"):
+    for mode in ("paper", "lidar", "rgbd", "depth25d", "oracle", "tracked_depth25d", "tracked_lidar_icp"):
         est = _tum(clone / "reports" / "trajectories" / f"{mode}.tum")
         assert [row[0] for row in est] == [row[0] for row in gt] and all(len(row) == 8 for row in est)
     # Translation errors computed from the two TUM files (as evo_ape would, no alignment)
@@ -212,6 +218,10 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
     est = np.array([[float(v) for v in row[1:3]] for row in est_rows])
     ref = np.array([[float(v) for v in row[1:3]] for row in gt])
     np.testing.assert_allclose(np.linalg.norm(est - ref, axis=1), table["error_m"], atol=1e-5)
+    tracked = pd.read_csv(clone / "reports" / "tracked" / "depth25d_icp.csv")
+    est = np.array([[float(v) for v in row[1:3]] for row in _tum(clone / "reports" / "trajectories" /
+                                                                  "tracked_depth25d_icp.tum")])
+    np.testing.assert_allclose(np.linalg.norm(est - ref, axis=1), tracked["error_m"], atol=1e-5)
 
 
 def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
@@ -219,9 +229,9 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     rob = json.loads((clone / "reports" / "robustness.json").read_text())
     assert list(rob) == ["clear"] + params["robustness"]["variants"]
     for variant, modes in rob.items():
-        assert set(modes) == {"paper", "lidar", "rgbd", "depth25d", "oracle", "pixels", "scancontext",
-                              "lidar_icp"}
-        assert all(set(v) == METRIC_KEYS for v in modes.values()), variant
+        assert set(modes) == ALL_MODES | {f"{m}@tracked" for m in TRACKED}
+        assert all(set(v) == METRIC_KEYS | ({"first_fix_m"} if "@" in m else set())
+                   for m, v in modes.items()), variant
     # A black camera cannot localize; the LiDAR modes do not care.
     assert rob["blackout"]["lidar"] == rob["clear"]["lidar"]
     assert "## Robustness" in (clone / "reports" / "report.md").read_text()
@@ -229,12 +239,14 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     runs = {v: json.loads((clone / "data" / "robustness" / v / "modes.json").read_text())
             for v in params["robustness"]["variants"]}
     assert runs["dropout_25"]["run"] == ["lidar", "pixels", "scancontext", "lidar_icp"]
-    assert runs["blackout"]["run"] == ["paper", "rgbd", "depth25d"]
+    assert runs["blackout"]["run"] == ["paper", "rgbd", "depth25d", "depth25d_dense", "depth25d_icp"]
     assert rob["dropout_25"]["rgbd"] == rob["clear"]["rgbd"]
+    assert rob["dropout_25"]["depth25d@tracked"] == rob["clear"]["depth25d@tracked"]
     assert sorted(p.name for p in (clone / "data" / "robustness" / "dropout_25" / "raw" / "query").iterdir()
                   if p.is_dir()) == ["lidar"]
     # Fog changes both sensors and the trajectory (the controller sees the fog's LiDAR).
-    assert runs["fog"]["run"] == list(rob["clear"]) and runs["fog"]["unchanged_recordings"] == []
+    assert runs["fog"]["run"] == [m for m in rob["clear"] if "@" not in m]
+    assert runs["fog"]["unchanged_recordings"] == []
 
 
 def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Path):

@@ -1,0 +1,184 @@
+"""The drive filter (streetloc/track.py) and the wheel odometry (streetloc/odometry.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from streetloc.odometry import OdometryModel, WheelOdometry, odometry_increment
+from streetloc.track import (
+    MapViews,
+    TrackSpec,
+    first_fix_m,
+    motion_update,
+    observation_likelihood,
+    track_drive,
+)
+
+SPACING = 0.5
+
+
+def corridor_map(streets: int = 2, frames_per_street: int = 120) -> MapViews:
+    """Straight streets side by side, frames every SPACING m, driven in +x."""
+    rows = []
+    for street in range(1, streets + 1):
+        for i in range(frames_per_street):
+            rows.append({"frame": len(rows), "x": i * SPACING, "y": 50.0 * street, "yaw": 0.0,
+                         "street": street, "s_m": i * SPACING})
+    return MapViews.from_poses(pd.DataFrame(rows))
+
+
+def synthetic_observations(views: MapViews, true_views: np.ndarray, rng: np.random.Generator, k: int = 20,
+                           outliers: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, k views: the true one among distractors (with probability ``outliers`` the
+    true view is ranked anywhere in the k, or missing), distances ascending."""
+    q = len(true_views)
+    out_v = np.zeros((q, k), np.int64)
+    for t, v in enumerate(true_views):
+        others = rng.choice(np.setdiff1d(np.arange(2 * views.n), [v]), size=k, replace=False)
+        if rng.random() < outliers:
+            out_v[t] = others
+        else:
+            out_v[t, 0], out_v[t, 1:] = v, others[:k - 1]
+    dists = np.sort(rng.uniform(1.0, 2.0, (q, k)), axis=1).astype(np.float32)
+    return out_v, dists
+
+
+def test_filter_converges_on_a_corridor_with_noisy_matches():
+    views = corridor_map()
+    rng = np.random.default_rng(0)
+    true = np.arange(10, 110)  # street 1, facing the map's way, one frame per step
+    near = synthetic_observations(views, true, rng)
+    res = track_drive(views, np.zeros(len(true), int), np.full(len(true), SPACING), *near, TrackSpec())
+    # A single frame is right 70 % of the time; after 20 frames the filter always is.
+    assert (res.view[20:] == true[20:]).mean() >= 0.95
+    assert (views.view_street(res.view[20:]) == 1).all()
+    assert np.allclose(res.street_mass.sum(axis=1), 1.0)
+
+
+def test_filter_recovers_after_a_kidnap():
+    views = corridor_map()
+    rng = np.random.default_rng(1)
+    # 60 frames on street 1, then carried (without a new segment) to street 2, driven turned round.
+    true = np.concatenate([np.arange(10, 70), views.n + 120 + np.arange(100, 40, -1)])
+    near = synthetic_observations(views, true, rng, outliers=0.2)
+    res = track_drive(views, np.zeros(len(true), int), np.full(len(true), SPACING), *near, TrackSpec())
+    after = res.view[60 + 30:]
+    assert (after == true[60 + 30:]).mean() >= 0.9
+
+
+def test_filter_is_causal():
+    views = corridor_map()
+    rng = np.random.default_rng(2)
+    true = np.arange(5, 105)
+    v, d = synthetic_observations(views, true, rng)
+    forward = np.full(len(true), SPACING)
+    segments = np.zeros(len(true), int)
+    full = track_drive(views, segments, forward, v, d, TrackSpec())
+    v2, d2 = v.copy(), d.copy()
+    v2[50:] = rng.permutation(v2[50:].ravel()).reshape(v2[50:].shape)
+    d2[50:] = d2[50:][::-1]
+    forward2 = forward.copy()
+    forward2[50:] = 3.0
+    changed = track_drive(views, segments, forward2, v2, d2, TrackSpec())
+    assert np.array_equal(full.view[:50], changed.view[:50])
+    assert np.array_equal(full.street_mass[:50], changed.street_mass[:50])
+    assert not np.array_equal(full.view[50:], changed.view[50:])
+
+
+def test_a_new_segment_starts_from_no_prior():
+    views = corridor_map()
+    v = np.full((2, 1), -1)
+    d = np.full((2, 1), np.inf, np.float32)
+    v[0, 0], d[0, 0] = 7, 1.0
+    res = track_drive(views, np.array([0, 1]), np.array([0.0, SPACING]), v, d, TrackSpec())
+    assert np.allclose(res.street_mass[1], 0.5)  # nothing observed in the new segment: uniform
+
+
+def test_motion_update_shifts_along_the_street_and_against_it_turned_round():
+    views = corridor_map(streets=1, frames_per_street=50)
+    spec = TrackSpec(motion_sigma_m=0.0, motion_sigma_per_m=0.0, kidnap_probability=0.0)
+    belief = np.zeros(2 * views.n)
+    belief[10] = belief[views.n + 30] = 0.5
+    out = motion_update(belief, views, 1.0, spec)  # two frame spacings
+    assert out[12] == pytest.approx(0.5) and out[views.n + 28] == pytest.approx(0.5)
+    out = motion_update(belief, views, 0.25, spec)  # half a spacing: split between neighbours
+    assert out[10] == pytest.approx(0.25) and out[11] == pytest.approx(0.25)
+    blurred = motion_update(belief, views, 1.0, TrackSpec(motion_sigma_m=0.5, motion_sigma_per_m=0.0,
+                                                          kidnap_probability=0.0))
+    assert int(np.argmax(blurred[:views.n])) == 12 and blurred.sum() == pytest.approx(1.0)
+    assert (blurred[:views.n] > 0).sum() > 3
+
+
+def test_observation_likelihood_normalises_within_the_frame():
+    lik = observation_likelihood(6, np.array([2, 4, -1]), np.array([1.0, 3.0, np.inf]), temperature=0.5)
+    assert lik[2] == pytest.approx(1.0) and lik[4] == pytest.approx(math.exp(-2.0))
+    assert lik[0] == pytest.approx(math.exp(-2.0))  # not among the neighbours: as far as the farthest
+
+
+def test_a_neighbours_file_without_the_saved_neighbours_is_named(tmp_path):
+    from streetloc.io import InputError
+    from streetloc.tracking import read_neighbours
+
+    path = tmp_path / "drives_lidar.npz"
+    np.savez(path, query_frames=np.arange(3))
+    with pytest.raises(InputError, match=str(path)):
+        read_neighbours(path, np.arange(3), np.arange(5))
+    with pytest.raises(InputError, match="missing"):
+        read_neighbours(tmp_path / "none.npz", np.arange(3), np.arange(5))
+    np.savez(path, query_frames=np.arange(3), map_frames=np.arange(5), views=np.zeros((3, 2), int),
+             distances=np.zeros((3, 2)))
+    assert read_neighbours(path, np.arange(3), np.arange(5))[0].shape == (3, 2)
+    with pytest.raises(InputError, match="do not match"):
+        read_neighbours(path, np.arange(4), np.arange(5))
+
+
+def test_first_fix_m():
+    segments = np.array([0, 0, 0, 0, 1, 1])
+    xy = np.array([[0, 0], [1, 0], [2, 0], [3, 0], [0, 0], [2, 0]], float)
+    err = np.array([9.0, 1.0, 9.0, 1.0, 9.0, 9.0])
+    # Segment 0: fixed for good from the 4th frame (3 m); segment 1: never (its length, 2 m).
+    assert first_fix_m(segments, xy, err) == pytest.approx((3.0 + 2.0) / 2)
+
+
+def test_odometry_integrates_a_straight_line_and_a_turn():
+    model = OdometryModel(wheel_radius_m=0.15, track_m=0.6, slip_factor=3.0)
+    odo = WheelOdometry(model, np.random.default_rng(0))
+    for _ in range(1000):  # 10 rad/s on both wheels for 1 s: 1.5 m straight ahead
+        odo.step(10.0, 10.0, 0.001)
+    assert odo.pose() == pytest.approx((1.5, 0.0, 0.0), abs=1e-9)
+    odo = WheelOdometry(model, np.random.default_rng(0))
+    w = math.pi / 2  # yaw rate of a quarter turn in 1 s on the spot: r (ω_r − ω_l) / (χ b)
+    spin = w * 3.0 * 0.6 / 0.15 / 2
+    for _ in range(1000):
+        odo.step(-spin, spin, 0.001)
+    assert odo.yaw == pytest.approx(math.pi / 2, abs=1e-9) and abs(odo.x) < 1e-9
+
+
+def test_odometry_noise_is_seeded_and_the_increment_is_in_the_robot_frame():
+    model = OdometryModel(0.15, 0.6, 3.0, wheel_noise_sigma=0.05, wheel_scale_sigma=0.02)
+    runs = []
+    for _ in range(2):
+        odo = WheelOdometry(model, np.random.default_rng(5))
+        for _ in range(500):
+            odo.step(10.0, 10.0, 0.002)
+        runs.append(odo.pose())
+    assert runs[0] == runs[1] and runs[0] != pytest.approx((1.5, 0.0, 0.0), abs=1e-6)
+    fwd, left, turn = odometry_increment(1.0, 1.0, math.pi / 2, 1.0, 3.0, math.pi / 2 + 0.1)
+    assert (fwd, left, turn) == pytest.approx((2.0, 0.0, 0.1))
+
+
+def test_neighbour_views_map_database_rows_to_views_once_each():
+    from streetloc.localize import neighbour_views
+
+    n = 10  # map frames; blocks: views, turned views, thinned views, thinned turned views
+    idx = np.array([[3, 23, 13, 33, 4], [17, 7, 27, 0, 1]])
+    dist = np.array([[0.1, 0.2, 0.3, 0.4, 0.5], [0.1, 0.2, 0.3, 0.4, 0.5]], np.float32)
+    views, d = neighbour_views(dist, idx, n, [False, True, False, True])
+    # Row 23 is frame 3 thinned (the same view as row 3): kept once, with the smaller distance.
+    assert views[0].tolist() == [3, 13, 4, -1, -1] and d[0, :3].tolist() == pytest.approx([0.1, 0.3, 0.5])
+    assert views[1].tolist() == [17, 7, 0, 1, -1]
+    assert np.isinf(d[0, 3:]).all()
