@@ -59,7 +59,14 @@ from streetloc.knn import (
 )
 from streetloc.params import LocalizeParams, TrainParams
 from streetloc.protocols import PROTOCOLS, protocol_frames
-from streetloc.refine import IcpSpec, icp_relative_pose, icp_target, refine_pose, yaw_matrix
+from streetloc.refine import (
+    IcpSpec,
+    icp_relative_pose,
+    icp_target,
+    plausible_registration,
+    refine_pose,
+    yaw_matrix,
+)
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.train import load_images, model_path, read_index
 
@@ -338,33 +345,39 @@ def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     """A mode's estimates refined by point-to-plane ICP of the query's ``cloud`` (its LiDAR
     scan, or its camera's depth cloud: :func:`query_cloud`) against the top-1 map scan,
     initialised from the match (turned round by 180° when the match was a turned view)
-    (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`)."""
+    (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`).
+    A registration that fails :func:`streetloc.refine.plausible_registration` (or a cloud with
+    nothing to register) keeps the mode's own estimate (``icp_accepted`` 0)."""
     db_by_frame = db.set_index("frame")
     out = table.copy()
     targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
     camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
     max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
-    xs, ys, yaws, fitness = [], [], [], []
-    for qf, mf, turned in zip(table["query_frame"], table["top1_frame"], table["top1_turned"]):
+    xs, ys, yaws, fitness, accepted = [], [], [], [], []
+    for qf, mf, turned, own in zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
+                                   table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()):
         q_pts = query_cloud(q_raw, int(qf), cloud, camera, max_range)
         row = db_by_frame.loc[int(mf)]
-        if len(q_pts) < 3:  # nothing to register (a blank depth image): keep the match's pose
-            xs.append(float(row["x"]))
-            ys.append(float(row["y"]))
-            yaws.append(float(_wrap(np.array(row["yaw"] + (math.pi if turned else 0.0)))))
-            fitness.append(0.0)
-            continue
-        rel, fit = icp_relative_pose(q_pts, targets[int(mf)], yaw_matrix(math.pi if turned else 0.0), spec)
-        xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
-        xs.append(xy[0])
-        ys.append(xy[1])
+        fit, keep = 0.0, False
+        if len(q_pts) >= 3:  # else nothing to register (a blank depth image)
+            init = yaw_matrix(math.pi if turned else 0.0)
+            rel, fit = icp_relative_pose(q_pts, targets[int(mf)], init, spec)
+            keep = plausible_registration(rel, fit, spec)
+        if keep:
+            xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
+        else:
+            xy, yaw = own[:2], float(own[2])
+        xs.append(float(xy[0]))
+        ys.append(float(xy[1]))
         yaws.append(yaw)
         fitness.append(fit)
+        accepted.append(int(keep))
     out["pred_x"], out["pred_y"], out["pred_yaw"] = xs, ys, yaws
     q_xy = table[["true_x", "true_y"]].to_numpy()
     out["error_m"] = np.linalg.norm(out[["pred_x", "pred_y"]].to_numpy() - q_xy, axis=1)
     out["yaw_error_deg"] = np.degrees(np.abs(_wrap(np.array(yaws) - queries["yaw"].to_numpy())))
     out["icp_fitness"] = fitness
+    out["icp_accepted"] = accepted
     return out
 
 

@@ -16,6 +16,17 @@ class IcpSpec:
     normal_radius_m: float = 1.0
     max_correspondence_m: float = 2.0
     iterations: int = 40
+    # A registration is kept only when it is plausible: this share of the query's points found
+    # a correspondence, and it moved the match's pose by at most this much. A right match lies
+    # within a frame spacing and the drives' lateral offset of the query; a larger move is ICP
+    # sliding along a lone facade (a camera's wedge often sees one) or converging elsewhere.
+    min_fitness: float = 0.3
+    max_correction_m: float = 2.0
+
+
+def plausible_registration(rel: np.ndarray, fitness: float, spec: IcpSpec = IcpSpec()) -> bool:
+    """Whether a relative pose from :func:`icp_relative_pose` passes ``spec``'s checks."""
+    return fitness >= spec.min_fitness and float(np.hypot(rel[0, 3], rel[1, 3])) <= spec.max_correction_m
 
 
 def yaw_matrix(yaw: float) -> np.ndarray:

@@ -88,3 +88,16 @@ def test_a_descriptor_rotated_by_k_sectors_matches_at_shift_k(k):
     query = np.roll(desc, k, axis=1)
     dist, shift = column_shift_distance(query, np.stack([np.roll(desc, 13, axis=0), desc]))
     assert shift[1] == k and dist[1] == pytest.approx(0.0, abs=1e-12) and dist[0] > 0.05
+
+
+def test_an_implausible_registration_is_rejected():
+    import numpy as np
+
+    from streetloc.refine import IcpSpec, plausible_registration
+
+    rel = np.eye(4)
+    rel[:2, 3] = [1.2, 0.5]
+    assert plausible_registration(rel, 0.8, IcpSpec())
+    assert not plausible_registration(rel, 0.1, IcpSpec())  # too few correspondences
+    rel[:2, 3] = [2.5, 0.0]  # slid along a facade, or converged elsewhere
+    assert not plausible_registration(rel, 0.9, IcpSpec())

@@ -384,3 +384,61 @@ def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
     _run(["dvc", "repro", "simulate"], clone)
     assert _out_hashes(clone) == before
     _run(["dvc", "status"], clone)
+
+
+def _localize_recorded(clone: Path, drive: Path, out: Path, modes: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "streetloc.recorded", str(drive), "--out", str(out),
+                           "--modes", modes], cwd=clone, capture_output=True, text=True, timeout=900)
+
+
+def test_a_recorded_drive_copied_elsewhere_localizes_as_the_pipeline_did(clone: Path, tmp_path: Path):
+    drive = tmp_path / "recorded"
+    shutil.copytree(clone / "data" / "raw" / "query", drive)
+    modes = "lidar,lidar_icp,depth25d,depth25d_icp,scancontext"
+    proc = _localize_recorded(clone, drive, tmp_path / "out", modes)
+    assert proc.returncode == 0, proc.stderr
+    for mode in modes.split(","):
+        ours = pd.read_csv(tmp_path / "out" / "queries" / f"{mode}.csv")
+        pipeline = pd.read_csv(clone / "reports" / "queries" / f"drives_{mode}.csv")
+        pd.testing.assert_frame_equal(ours, pipeline)
+        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "out" / "tracked" / f"{mode}.csv"),
+                                      pd.read_csv(clone / "reports" / "tracked" / f"{mode}.csv"))
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    committed = json.loads((clone / "reports" / "metrics.json").read_text())
+    assert metrics["drives"]["lidar"] == committed["drives"]["lidar"]
+    assert metrics["drives_tracked"]["depth25d_icp"] == committed["drives_tracked"]["depth25d_icp"]
+    assert (tmp_path / "out" / "trajectories" / "tracked_depth25d.tum").is_file()
+
+    # Without its ground truth: the same estimates, and no figures that would need the truth.
+    poses = pd.read_csv(drive / "poses.csv")
+    blind = tmp_path / "blind"
+    shutil.copytree(drive, blind)
+    poses.drop(columns=["x", "y", "z", "roll", "pitch", "yaw", "qx", "qy", "qz", "qw", "street",
+                        "street_name", "s_m", "lateral_m"]).to_csv(blind / "poses.csv", index=False)
+    (blind / "groundtruth.tum").unlink()
+    proc = _localize_recorded(clone, blind, tmp_path / "out_blind", "lidar,depth25d")
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / "out_blind" / "metrics.json").exists()
+    ours = pd.read_csv(tmp_path / "out_blind" / "tracked" / "depth25d.csv")
+    pipeline = pd.read_csv(clone / "reports" / "tracked" / "depth25d.csv")
+    assert "error_m" not in ours.columns
+    np.testing.assert_array_equal(ours[["pred_x", "pred_y"]].to_numpy(),
+                                  pipeline[["pred_x", "pred_y"]].to_numpy())
+
+
+def test_a_recorded_drive_with_a_missing_column_or_a_corrupt_scan_is_named(clone: Path, tmp_path: Path):
+    drive = tmp_path / "recorded"
+    shutil.copytree(clone / "data" / "raw" / "query", drive)
+    poses = pd.read_csv(drive / "poses.csv")
+    poses.drop(columns=["time_s"]).to_csv(drive / "poses.csv", index=False)
+    proc = _localize_recorded(clone, drive, tmp_path / "out", "lidar")
+    assert proc.returncode == 1
+    line = proc.stderr.strip().splitlines()[-1]
+    assert str(drive / "poses.csv") in line and "time_s" in line and not (tmp_path / "out").exists()
+
+    poses.to_csv(drive / "poses.csv", index=False)
+    (drive / "lidar" / "000002.pcd").write_bytes(b"# .PCD v0.7\nFIELDS x y z\nnot a cloud\n")
+    proc = _localize_recorded(clone, drive, tmp_path / "out", "lidar")
+    assert proc.returncode == 1
+    line = proc.stderr.strip().splitlines()[-1]
+    assert str(drive / "lidar" / "000002.pcd") in line and not (tmp_path / "out").exists()
