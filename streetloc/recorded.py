@@ -167,9 +167,10 @@ def localize_recorded_drive(drive_dir: Path, out_dir: Path, params: Params, mode
                 (tmp / "trajectories").mkdir(exist_ok=True)
                 atomic_write_text(tmp / "trajectories" / f"{prefix}{name}.tum",
                                   trajectory_tum(group[name], poses, map_poses))
-                if truth:
+                if truth:  # from the table as written, as the evaluate stage reads it
                     key = "drives" if folder == "queries" else "drives_tracked"
-                    metrics.setdefault(key, {})[name] = table_metrics(group[name])
+                    written = pd.read_csv(tmp / folder / f"{name}.csv")
+                    metrics.setdefault(key, {})[name] = table_metrics(written)
         if truth:
             atomic_write_text(tmp / "metrics.json", to_json(metrics))
     return metrics
