@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -94,9 +95,15 @@ class Projection:
     mean: np.ndarray  # (d,)
     components: np.ndarray  # (c, d)
 
+    @cached_property
+    def _components_t(self) -> torch.Tensor:
+        """The components as the float64 tensor the products read (made once: a 6272 × 128
+        copy per call was most of a single query's search)."""
+        return torch.tensor(self.components.astype(np.float64)).T
+
     def transform(self, x: np.ndarray) -> np.ndarray:
         centred = torch.tensor(np.asarray(x, np.float64) - self.mean.astype(np.float64))
-        return (centred @ torch.tensor(self.components.astype(np.float64)).T).numpy().astype(np.float32)
+        return (centred @ self._components_t).numpy().astype(np.float32)
 
 
 def fit_projection(data: np.ndarray, dims: int, seed: int, power_iterations: int = 7,
