@@ -98,14 +98,35 @@ def _queries(poses: pd.DataFrame, truth: bool) -> pd.DataFrame:
     return q
 
 
+def read_checked_pcd(path: Path) -> np.ndarray:
+    """A PCD from elsewhere, checked against its own header: Open3D reads a file with a
+    broken header or body as some points, a different number from call to call (measured),
+    so the header must say x y z and a point count, and the cloud read must hold that many."""
+    if not path.is_file():
+        raise InputError(f"{path}: point cloud file is missing")
+    header: dict[str, list[str]] = {}
+    with path.open("rb") as f:
+        for _ in range(12):
+            words = f.readline().decode("ascii", "replace").split()
+            if words and not words[0].startswith("#"):
+                header[words[0].upper()] = words[1:]
+            if words and words[0].upper() == "DATA":
+                break
+    fields = header.get("FIELDS", [])
+    points = header.get("POINTS", [""])[0]
+    if fields[:3] != ["x", "y", "z"] or not points.isdigit() or "DATA" not in header:
+        raise InputError(f"{path}: not a PCD file with x y z fields (corrupt header)")
+    pts = read_pcd(path)
+    if len(pts) != int(points) or not len(pts):
+        raise InputError(f"{path}: corrupt point cloud ({len(pts)} points read, {points} in its header)")
+    return pts
+
+
 def _frame(drive_dir: Path, frame: int, sensors: set[str]):
     name = f"{frame:06d}"
     points = rgb = depth = None
     if "lidar" in sensors:
-        path = drive_dir / "lidar" / f"{name}.pcd"
-        points = read_pcd(path)
-        if not len(points):
-            raise InputError(f"{path}: empty or corrupt point cloud")
+        points = read_checked_pcd(drive_dir / "lidar" / f"{name}.pcd")
     if "camera" in sensors:
         rgb = read_rgb_png(drive_dir / "rgb" / f"{name}.png")
         depth = read_depth_png(drive_dir / "depth" / f"{name}.png")
