@@ -361,49 +361,18 @@ EMULATED_AVX2_CPU = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
                      "ATEN_CPU_CAPABILITY": "avx2"}
 
 
-# Open3D's ICP is not deterministic from run to run on the smoke config's tiny camera clouds
-# (64×64 depth images; measured: the same registration on the same clouds gave 5 different
-# transforms in 8 calls, in one process, whatever the CPU): the smoke run's `random70`
-# `depth25d_icp` table, and the figures computed from it, are compared without it. Every
-# other output must be the same bytes. (The default run's `depth25d_icp` reproduced exactly
-# on a fresh clone; `scripts/check_reproduction.py` checks it there.)
-FLAKY_TABLE, FLAKY_MODE = "random70_depth25d_icp.csv", ("random70", "depth25d_icp")
-
-
-def _comparable_outputs(clone: Path) -> dict:
-    """Stage out hashes, with ``localize``'s and ``evaluate``'s outputs taken file by file
-    and without the one table Open3D does not reproduce (see FLAKY_TABLE)."""
-    import hashlib
-
-    out = {s: h for s, h in _out_hashes(clone).items() if s not in ("localize", "evaluate")}
-    for path in sorted((clone / "reports" / "queries").iterdir()):
-        if path.name != FLAKY_TABLE:
-            out[f"queries/{path.name}"] = hashlib.md5(path.read_bytes()).hexdigest()
-    for d in ("data/features", "data/neighbours", "reports/evaluate"):
-        for path in sorted((clone / d).rglob("*")):
-            if path.is_file():
-                out[str(path.relative_to(clone))] = hashlib.md5(path.read_bytes()).hexdigest()
-    metrics = json.loads((clone / "reports" / "metrics.json").read_text())
-    del metrics[FLAKY_MODE[0]][FLAKY_MODE[1]]
-    out["metrics.json"] = metrics
-    per_street = pd.read_csv(clone / "reports" / "per_street.csv")
-    out["per_street.csv"] = per_street[~((per_street["protocol"] == FLAKY_MODE[0])
-                                         & (per_street["mode"] == FLAKY_MODE[1]))].to_csv()
-    return out
-
-
 def test_emulated_avx2_cpu_gives_the_same_outputs(clone: Path):
     """Every stage re-run under the CPU knobs writes the same bytes as the plain run."""
     _run(["dvc", "repro"], clone)
-    before = _comparable_outputs(clone)
+    before = _out_hashes(clone)
     env = {**os.environ, **EMULATED_AVX2_CPU, "DVC_NO_ANALYTICS": "1",
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     proc = subprocess.run(["dvc", "repro", "--force"], cwd=clone, env=env, capture_output=True, text=True,
                           timeout=1800)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    after = _comparable_outputs(clone)
-    differing = sorted(k for k in before if before[k] != after.get(k))
-    assert not differing, f"outputs that depend on the CPU: {differing}"
+    after = _out_hashes(clone)
+    differing = sorted(stage for stage in before if before[stage] != after.get(stage))
+    assert not differing, f"stages whose outputs depend on the CPU: {differing}"
 
 
 # Last: it re-records with other params, which later tests would then have to re-run.
