@@ -63,6 +63,7 @@ controller:                   # Braitenberg 3b + street-line following (paper II
   max_turn_rate_rps: 1.5
   control_azimuth_steps: 120
   support_gap_m: 0.15         # a return counts when a neighbouring ray confirms it (rain drops do not)
+  min_obstacle_reflectivity: 0.02  # and when its range-compensated intensity is a surface's (drop echoes are far weaker)
   track_slip_factor: 3.0
 
 drives:                       # the recorded drives (paper II-J)

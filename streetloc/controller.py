@@ -19,6 +19,13 @@ rays (adjacent azimuths or beams) at nearly the same range, a raindrop or a
 speckle by one ray alone. ``supported_returns`` keeps a return only when one
 of its eight neighbours on the beam × azimuth grid lies within
 ``support_gap_m`` of its range, so that rain does not make the robot weave.
+Rain drops in heavy rain are dense enough, just past the receiver's crossover
+(0.9–1.0 m, streetloc/weather.py), for neighbouring rays' drops to confirm one
+another; but a drop's echo is ~two orders of magnitude weaker than a surface's at
+the same range. ``obstacle_returns`` therefore first keeps only the returns whose
+intensity, range-compensated, stands for a surface of at least
+``min_obstacle_reflectivity`` (a saturated return always counts), then applies the
+support rule.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from streetloc import exactmath
+from streetloc.intensity import apparent_reflectivity
 from streetloc.params import ControllerParams
 
 AVOIDANCE_FIELD_RAD = math.radians(135.0)  # returns farther round than this are not weighted
@@ -75,6 +83,21 @@ def supported_returns(ranges: np.ndarray, valid: np.ndarray, max_gap_m: float) -
             if di or dj:
                 support |= np.abs(r[1 + di:1 + di + h, 1 + dj:1 + dj + w] - centre) <= max_gap_m
     return valid & support
+
+
+def obstacle_returns(ranges: np.ndarray, valid: np.ndarray, intensity: np.ndarray,
+                     saturation_m: float, c: ControllerParams) -> np.ndarray:
+    """The control scan's returns (beams × azimuths) the avoidance counts: bright enough for
+    a surface (``c.min_obstacle_reflectivity``), then confirmed by a neighbour
+    (``c.support_gap_m``); either check is off at 0."""
+    keep = valid
+    if c.min_obstacle_reflectivity > 0:
+        bright = (intensity == 255) | (apparent_reflectivity(intensity, ranges, saturation_m)
+                                       >= c.min_obstacle_reflectivity)
+        keep = keep & bright
+    if c.support_gap_m > 0:
+        keep = supported_returns(ranges, keep, c.support_gap_m)
+    return keep
 
 
 def wrap_angle(a: float) -> float:

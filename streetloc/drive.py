@@ -34,7 +34,7 @@ from streetloc.conditions import (
 from streetloc.controller import (
     AVOIDANCE_FIELD_RAD,
     drive_command,
-    supported_returns,
+    obstacle_returns,
     wheel_speeds,
     wrap_angle,
 )
@@ -149,15 +149,18 @@ class Capture:
     intensity: np.ndarray  # (m,) uint8, their 8-bit intensities
 
 
-def lidar_returns(ctx: SimContext, scan: LidarScan, cond: Condition, rng: np.random.Generator
-                  ) -> LidarReturns:
+def lidar_returns(ctx: SimContext, scan: LidarScan, cond: Condition, rng: np.random.Generator,
+                  max_range: float | None = None) -> LidarReturns:
     """What the LiDAR records of a scan cast with ``surfaces=True`` under ``cond``: each hit's
-    reflectivity from the body it hit, its received power, then the condition."""
+    reflectivity from the body it hit, its received power, then the condition. ``max_range``:
+    the range the scan was cast to (default the LiDAR's), also the weather's reach (no drop or
+    fog echo is drawn beyond it)."""
     lp = ctx.params.lidar
     ids, inverse = np.unique(scan.body, return_inverse=True)
     rho = np.array([ctx.reflectivity.get(int(b), 0.0) for b in ids])[inverse].reshape(scan.body.shape)
     power = received_power(rho, scan.cos_incidence, np.maximum(scan.ranges, lp.min_range_m))
-    return apply_lidar_condition(scan.ranges, scan.valid, power, lp.min_range_m, lp.max_range_m,
+    reach = lp.max_range_m if max_range is None else max_range
+    return apply_lidar_condition(scan.ranges, scan.valid, power, lp.min_range_m, reach,
                                  detection_threshold(lp.min_reflectivity, lp.max_range_m),
                                  lp.intensity_saturation_m, cond, rng)
 
@@ -245,12 +248,13 @@ def _run(ctx: SimContext, drive: DriveParams, drive_name: str, street_index: int
     for step in range(max_steps):
         if step % steps_per_tick == 0:
             origin, rot = ctx.robot.sensor_pose(g.lidar_offset)
-            scan = ctx.lidar.scan(ctx.client, origin, rot, max_range=c.threshold_m + 0.05,
+            control_range = c.threshold_m + 0.05
+            scan = ctx.lidar.scan(ctx.client, origin, rot, max_range=control_range,
                                   directions=control_dirs, surfaces=True)
-            control = lidar_returns(ctx, scan, cond, rng)
-            ranges, valid = control.ranges, control.valid
-            if c.support_gap_m > 0:
-                valid = supported_returns(ranges, valid, c.support_gap_m)
+            control = lidar_returns(ctx, scan, cond, rng, max_range=control_range)
+            ranges = control.ranges
+            valid = obstacle_returns(ranges, control.valid, control.intensity,
+                                     p.lidar.intensity_saturation_m, c)
             nearest = np.where(valid, ranges, np.inf).min(axis=0)
             pos, quat = ctx.robot.pose()
             yaw = pb.getEulerFromQuaternion(quat)[2]

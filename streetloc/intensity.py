@@ -71,3 +71,12 @@ def intensity_8bit(power: np.ndarray, saturation_m: float) -> np.ndarray:
     incidence at ``saturation_m`` or nearer."""
     scale = 255.0 * math.pi * saturation_m * saturation_m
     return np.minimum(np.rint(np.asarray(power, np.float64) * scale), 255.0).astype(np.uint8)
+
+
+def apparent_reflectivity(intensity: np.ndarray, range_m: np.ndarray, saturation_m: float) -> np.ndarray:
+    """The reflectivity at normal incidence that an 8-bit ``intensity`` at ``range_m`` stands
+    for: the inverse of :func:`intensity_8bit` with the 1/R² fall-off compensated, as a
+    sensor's calibrated reflectivity channel reports it. A saturated (255) return gives only a
+    lower bound."""
+    r = np.asarray(range_m, np.float64) / saturation_m
+    return np.asarray(intensity, np.float64) / 255.0 * (r * r)

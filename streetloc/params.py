@@ -144,6 +144,9 @@ class ControllerParams(_Section):
     # A control return counts only when a neighbouring ray confirms it within this gap
     # (rain drops and speckle are single rays); 0 turns the check off.
     support_gap_m: float = Field(0.15, ge=0.0, le=2.0)
+    # A control return counts only when its range-compensated intensity stands for a surface
+    # at least this reflective (rain drops' echoes are far weaker); 0 turns the check off.
+    min_obstacle_reflectivity: float = Field(0.02, ge=0.0, le=1.0)
     # Skid-steer wheels slip sideways while turning; the effective track is
     # wider than the geometric one.
     track_slip_factor: float = Field(3.0, ge=1.0, le=6.0)

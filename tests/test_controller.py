@@ -87,16 +87,13 @@ def test_robot_in_pybullet_steers_around_a_real_obstacle(client, obstacle_y, awa
     assert contacts == 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect: the published drop model puts most drop returns just past the receiver's "
-    "crossover (0.9-1.0 m), so neighbouring rays' drops support each other (30 % kept at 50 mm/h) "
-    "and the robot drives in avoidance through rain (83 % of the query frames at 10 mm/h); "
-    "the support rule needs another criterion (e.g. the return's intensity)"))
 def test_rain_speckle_is_not_supported_but_a_real_obstacle_is(client):
     """On the real control scan of a box 0.7 m ahead, under heavy rain's drop returns,
-    the support rule keeps the box's returns and removes the isolated drop returns."""
+    the control filter keeps the box's returns and removes the drop returns: they gather
+    past the receiver's crossover, where neighbouring drops confirm each other (the support
+    rule alone keeps many), but their echoes are far weaker than a surface's."""
     from streetloc.conditions import apply_lidar_condition, drive_condition
-    from streetloc.controller import supported_returns
+    from streetloc.controller import obstacle_returns, supported_returns
     from streetloc.intensity import detection_threshold, received_power
 
     lp, ctrl = LidarParams(), ControllerParams()
@@ -111,18 +108,23 @@ def test_rain_speckle_is_not_supported_but_a_real_obstacle_is(client):
     box_kept = supported_returns(scan.ranges, scan.valid, ctrl.support_gap_m)
     assert np.array_equal(box_kept, scan.valid)
     rng = np.random.default_rng(0)
-    rain_only, box_frac = [], []
+    rain_only, support_only, box_frac, drop_count = [], [], [], []
     for _ in range(50):
         power = received_power(np.full(scan.ranges.shape, 0.3), scan.cos_incidence, scan.ranges)
-        out = apply_lidar_condition(scan.ranges, scan.valid, power, lp.min_range_m, lp.max_range_m,
+        out = apply_lidar_condition(scan.ranges, scan.valid, power, lp.min_range_m,
+                                    ctrl.threshold_m + 0.05,
                                     detection_threshold(lp.min_reflectivity, lp.max_range_m),
                                     lp.intensity_saturation_m, drive_condition("rain", rain_mmh=50.0), rng)
         r, v = out.ranges, out.valid
-        kept = supported_returns(r, v, ctrl.support_gap_m)
+        kept = obstacle_returns(r, v, out.intensity, lp.intensity_saturation_m, ctrl)
         drops = v & ~scan.valid
+        drop_count.append(drops.sum())
         rain_only.append((kept & drops).sum() / max(drops.sum(), 1))
+        support_only.append((supported_returns(r, v, ctrl.support_gap_m) & drops).sum() / max(drops.sum(), 1))
         box_frac.append((kept & scan.valid).sum() / scan.valid.sum())
-    assert np.mean(rain_only) < 0.05  # drop returns within 1 m almost never confirmed
+    assert np.mean(drop_count) >= 5  # heavy rain does put drop returns into the control scan
+    assert np.mean(support_only) > 0.1  # which neighbouring drops confirm: support alone fails
+    assert np.mean(rain_only) < 0.05  # with the intensity check almost none is kept
     assert np.mean(box_frac) > 0.9
     isolated = np.full((4, 10), np.inf)
     isolated[1, 4] = 0.5

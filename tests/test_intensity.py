@@ -84,3 +84,16 @@ def test_intensity_falls_with_range_and_incidence_on_a_real_scene(client):
     hit = on(near, 4.0)
     order = np.argsort(-scan.cos_incidence[flat, hit] / scan.ranges[flat, hit] ** 2)
     assert (np.diff(intensity[hit].astype(int)[order]) <= 0).all()
+
+
+def test_apparent_reflectivity_inverts_the_8bit_intensity_below_saturation():
+    from streetloc.intensity import apparent_reflectivity
+    rho = np.array([0.05, 0.1, 0.3, 0.5])
+    r = np.array([9.0, 12.0, 20.0, 29.0])
+    i = intensity_8bit(received_power(rho, np.ones(4), r), 5.0)
+    assert (i < 255).all()
+    est = apparent_reflectivity(i, r, 5.0)
+    # 8-bit quantization: within half a step of the intensity, scaled by (R/s)²
+    assert np.all(np.abs(est - rho) <= 0.5 / 255 * (r / 5.0) ** 2 + 1e-12)
+    near = intensity_8bit(received_power(np.array([0.3]), np.ones(1), np.array([1.0])), 5.0)
+    assert near[0] == 255 and apparent_reflectivity(near, np.array([1.0]), 5.0)[0] <= 0.3

@@ -39,6 +39,7 @@ BAD_PARAMS = [
     ("controller.threshold_m", 0.1, "allowed range [0.2,"),
     ("controller.control_azimuth_steps", 4, "allowed range [8,"),
     ("controller.support_gap_m", -0.1, "allowed range [0.0,"),
+    ("controller.min_obstacle_reflectivity", 1.5, "allowed range [0.0,"),
     ("controller.brake_gain", 2.0, "allowed range [0.0, 1.0]"),
     ("drives.map.condition", "snow", "expected one of clear, rain, fog, dusk, night"),
     ("drives.query.direction", "sideways", "expected one of forward, reverse, alternate"),
