@@ -185,7 +185,8 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
         if turned and mode.database_back == "rot180":  # the 360° scan seen from the other heading
             imgs = np.ascontiguousarray(imgs[:, ::-1, ::-1])
         feats.append(embed(imgs, kind))
-    return build_index(np.concatenate(feats), p.k, p.pca_dims, spec=index_spec(p))
+    # The track stage reads each query's track_neighbours nearest views, the vote its k.
+    return build_index(np.concatenate(feats), max(p.k, p.track_neighbours), p.pca_dims, spec=index_spec(p))
 
 
 def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.ndarray, pred_xy: np.ndarray,

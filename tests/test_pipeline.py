@@ -211,6 +211,26 @@ def test_metrics_cover_every_mode_and_protocol(clone: Path):
     assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
 
 
+def test_the_track_stage_reads_track_neighbours_views_per_query(clone: Path):
+    """Each CNN and pixel mode saves every query's ``localize.track_neighbours`` nearest views
+    (distinct, ascending distances), not only the vote's ``k``."""
+    import numpy as np
+    import yaml
+
+    loc = yaml.safe_load((clone / "params.yaml").read_text())["localize"]
+    assert loc["track_neighbours"] > loc["k"]
+    for mode in ("lidar", "depth25d", "paper", "pixels"):
+        z = np.load(clone / "data" / "neighbours" / f"drives_{mode}.npz")
+        views, dist = z["views"], z["distances"]
+        # At least as many database rows as map frames; a view seen in two blocks (a thinned
+        # copy) is kept once, the rest of the row padded with -1.
+        assert views.shape[1] >= min(loc["track_neighbours"], len(z["map_frames"])), mode
+        assert (views[:, 0] >= 0).all()
+        for row, d in zip(views, dist):
+            kept = row >= 0
+            assert len(set(row[kept])) == kept.sum() and (np.diff(d[kept]) >= 0).all()
+
+
 def test_trajectories_share_the_query_timestamps(clone: Path):
     import numpy as np
 
