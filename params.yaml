@@ -165,6 +165,7 @@ track:                        # Bayes filter over the map's views along each dri
   temperature: 0.8            # likelihood exp(-z / temperature), z the frame's normalised distance
   estimate: mean              # mean (posterior mean near the mode) | mode
   mean_window_m: 2.0
+  icp_hold_m: 10.0            # ICP modes: a frame without a kept registration carries the last one on by odometry this far
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, fog_mor50, fog_mor30, fog_mor20, rain_5mmh, rain_25mmh, rain_50mmh,

@@ -63,6 +63,7 @@ from streetloc.protocols import PROTOCOLS, protocol_frames
 from streetloc.refine import (
     IcpSpec,
     icp_relative_pose,
+    icp_spec,
     icp_target,
     plausible_registration,
     refine_pose,
@@ -331,18 +332,19 @@ def map_icp_targets(db: pd.DataFrame, db_raw: Path, frames: np.ndarray, spec: Ic
 
 
 def query_cloud(q_raw: Path, frame: int, cloud: str, camera: CameraModel | None, max_range_m: float,
-                dror_azimuth_deg: float | None = None) -> np.ndarray:
+                dror_azimuth_deg: float | None = None, min_z_m: float | None = None) -> np.ndarray:
     """A query frame's points in the LiDAR frame: its scan (de-noised by DROR at that azimuth
     step where one is given), or its depth image back-projected (every second pixel) within
-    the LiDAR's range."""
+    the LiDAR's range; only points above ``min_z_m`` (LiDAR frame) where given."""
     if cloud == "lidar":
         pts = read_pcd(q_raw / "lidar" / f"{frame:06d}.pcd")
         if dror_azimuth_deg is not None:
             pts = pts[dror_keep_mask(pts, azimuth_angle_deg=dror_azimuth_deg)]
-        return pts
-    grid, valid = depth_to_points(read_depth_png(q_raw / "depth" / f"{frame:06d}.png"), camera, 2)
-    pts = grid[valid]
-    return pts[np.linalg.norm(pts, axis=1) <= max_range_m]
+    else:
+        grid, valid = depth_to_points(read_depth_png(q_raw / "depth" / f"{frame:06d}.png"), camera, 2)
+        pts = grid[valid]
+        pts = pts[np.linalg.norm(pts, axis=1) <= max_range_m]
+    return pts if min_z_m is None else pts[pts[:, 2] > min_z_m]
 
 
 def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
@@ -362,10 +364,14 @@ def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     dror_azimuth = None
     if spec.dror_query and cloud == "lidar":
         dror_azimuth = 360.0 / sensors["lidar"]["azimuth_steps"] if sensors is not None else 1.0
+    min_z = None
+    if spec.min_height_m is not None and sensors is not None:
+        # Level ground under the sensor (the city's roads are flat; the robot barely tilts).
+        min_z = spec.min_height_m - (sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2])
     xs, ys, yaws, fitness, accepted = [], [], [], [], []
     for qf, mf, turned, own in zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
                                    table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()):
-        q_pts = query_cloud(q_raw, int(qf), cloud, camera, max_range, dror_azimuth)
+        q_pts = query_cloud(q_raw, int(qf), cloud, camera, max_range, dror_azimuth, min_z)
         row = db_by_frame.loc[int(mf)]
         fit, keep = 0.0, False
         if len(q_pts) >= 3:  # else nothing to register (a blank depth image)
@@ -437,8 +443,8 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
             targets = index_dir / f"{protocol}_{ICP_TARGETS}.npz" if index_dir is not None else None
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
-            tables[name] = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw, IcpSpec(),
-                                           targets, reuse, mode.cloud, sensors)
+            tables[name] = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw,
+                                           icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors)
         else:
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():

@@ -275,6 +275,9 @@ class TrackParams(_Section):
     temperature: float = Field(0.8, gt=0.0, le=100.0)  # likelihood exp(-z / T), z the normalised distance
     estimate: Literal["mode", "mean"] = "mean"
     mean_window_m: float = Field(2.0, ge=0.0, le=50.0)  # mean: over the mode's views this close
+    # ICP modes: a frame without a kept registration takes the last kept one carried on by the
+    # odometry, for at most this many metres (0: off).
+    icp_hold_m: float = Field(10.0, ge=0.0, le=100.0)
 
 
 class RobustnessParams(_Section):

@@ -33,6 +33,29 @@ class IcpSpec:
     # A query scan is de-noised by DROR (streetloc/dror.py, Charron et al.'s defaults at the
     # LiDAR's azimuth step) before it is registered: rain drops' returns are isolated points.
     dror_query: bool = True
+    # A second, narrower pass from the first one's result (0: none). The wide pass converges
+    # from the match; the narrow one keeps far, noisy points (a depth camera's noise grows with
+    # the range squared) from pulling the result. The plausibility check reads the wide pass's
+    # fitness.
+    fine_correspondence_m: float = 0.0
+    # Query points lower than this above the ground under the sensor are dropped (None: all
+    # kept). The map's rings reach the ground only a few metres out, so a camera's near ground
+    # finds no correspondence, and ground fixes no horizontal position anyway.
+    min_height_m: float | None = None
+
+
+# The LiDAR scan against the map scan: one pass, every point (its ground rings match the map's).
+LIDAR_ICP = IcpSpec()
+# The camera's depth cloud (streetloc/localize.py: query_cloud): the ground dropped, a 1 m pass
+# then a 0.5 m one. Measured on the default run's tracked camera matches: accepted
+# registrations' median error 0.22 → 0.11 m. Voxel and normal radius as LIDAR_ICP's: both
+# modes register against the same saved map targets.
+DEPTH_ICP = IcpSpec(max_correspondence_m=1.0, fine_correspondence_m=0.5, min_height_m=0.2)
+
+
+def icp_spec(cloud: str) -> IcpSpec:
+    """The registration settings of a query ``cloud`` (``lidar`` or ``depth``)."""
+    return DEPTH_ICP if cloud == "depth" else LIDAR_ICP
 
 
 def plausible_registration(rel: np.ndarray, fitness: float, spec: IcpSpec = IcpSpec()) -> bool:
@@ -59,16 +82,23 @@ def icp_relative_pose(query_points: np.ndarray, target: tuple[np.ndarray, np.nda
                       spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, float]:
     """The 4×4 pose of the query sensor in the map sensor's frame (query → map points), from
     ``init``, against the map scan's :func:`icp_target`; and the fitness (fraction of query
-    points with a correspondence). Point-to-plane reads the target's normals only."""
+    points with a correspondence, in the first pass). Point-to-plane reads the target's
+    normals only."""
     source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(query_points, dtype=np.float64)))
     source = source.voxel_down_sample(spec.voxel_m)
     target_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target[0].astype(np.float64)))
     target_pcd.normals = o3d.utility.Vector3dVector(target[1].astype(np.float64))
-    result = o3d.pipelines.registration.registration_icp(
-        source, target_pcd, spec.max_correspondence_m, init,
-        o3d.pipelines.registration.TransformationEstimationPointToPlane(),
-        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=spec.iterations))
-    return np.asarray(result.transformation), float(result.fitness)
+    def register(distance: float, start: np.ndarray):
+        return o3d.pipelines.registration.registration_icp(
+            source, target_pcd, distance, start,
+            o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=spec.iterations))
+
+    result = register(spec.max_correspondence_m, init)
+    fitness = float(result.fitness)
+    if spec.fine_correspondence_m > 0:
+        result = register(spec.fine_correspondence_m, np.asarray(result.transformation))
+    return np.asarray(result.transformation), fitness
 
 
 def refine_pose(map_xy: np.ndarray, map_yaw: float, rel: np.ndarray) -> tuple[np.ndarray, float]:

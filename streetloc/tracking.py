@@ -6,8 +6,10 @@ the query's wheel odometry; its estimate per frame becomes a per-query table in 
 format as ``localize`` writes (``pred_*`` from the estimate's view, ``vote_street_*`` the
 posterior's mass per street, ``top1_*`` the estimate's view). The ICP modes refine the
 tracked estimate as they refine a single frame's match: ``lidar_icp`` from ``lidar``'s,
-``depth25d_icp`` (the camera alone) from ``depth25d``'s. Trajectories of every mode, single
-frame and tracked, go to TUM files.
+``depth25d_icp`` (the camera alone) from ``depth25d``'s; a frame whose registration is not
+kept takes its segment's last kept one carried on by the odometry
+(:func:`streetloc.track.hold_registrations`, ``icp_held`` 1). Trajectories of every mode,
+single frame and tracked, go to TUM files.
 """
 
 from __future__ import annotations
@@ -28,8 +30,15 @@ from streetloc.localize import (
     result_table,
     trajectory_tum,
 )
-from streetloc.refine import IcpSpec
-from streetloc.track import MapViews, TrackSpec, first_fix_m, forward_increments, track_drive
+from streetloc.refine import icp_spec
+from streetloc.track import (
+    MapViews,
+    TrackSpec,
+    first_fix_m,
+    forward_increments,
+    hold_registrations,
+    track_drive,
+)
 from streetloc.train import read_index
 
 log = logging.getLogger("streetloc.tracking")
@@ -84,9 +93,31 @@ def track_all(db: pd.DataFrame, queries: pd.DataFrame, query_poses: pd.DataFrame
               for name, near in neighbours.items()}
     for name, mode in MODES.items():
         if mode.kind == "icp" and mode.refines in tables:
-            tables[name] = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw, IcpSpec(),
-                                           targets_file, reuse_targets, mode.cloud, sensors)
+            icp = icp_spec(mode.cloud)
+            refined = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw, icp,
+                                      targets_file, reuse_targets, mode.cloud, sensors)
+            tables[name] = held_table(refined, tables[mode.refines], queries, odometry, spec.icp_hold_m,
+                                      icp.max_correction_m)
     return tables
+
+
+def held_table(refined: pd.DataFrame, own: pd.DataFrame, queries: pd.DataFrame, odometry: pd.DataFrame,
+               hold_m: float, max_correction_m: float) -> pd.DataFrame:
+    """A tracked ICP table with the frames whose registration was not kept held on the
+    segment's last kept one (:func:`streetloc.track.hold_registrations`)."""
+    pose, held = hold_registrations(
+        odometry["segment"].to_numpy(), odometry[["odom_x", "odom_y", "odom_yaw"]].to_numpy(dtype=float),
+        refined[["pred_x", "pred_y", "pred_yaw"]].to_numpy(dtype=float),
+        refined["icp_accepted"].to_numpy() == 1, own[["pred_x", "pred_y"]].to_numpy(dtype=float),
+        hold_m, max_correction_m)
+    out = refined.copy()
+    out["pred_x"], out["pred_y"], out["pred_yaw"] = pose[:, 0], pose[:, 1], pose[:, 2]
+    # As refine_with_icp computes them (the held rows change, the others keep their bits).
+    out["error_m"] = np.linalg.norm(pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)
+    turn = (pose[:, 2] - queries["yaw"].to_numpy() + np.pi) % (2 * np.pi) - np.pi
+    out["yaw_error_deg"] = np.degrees(np.abs(turn))
+    out["icp_held"] = held.astype(int)
+    return out
 
 
 def tracking_summary(table: pd.DataFrame) -> dict[str, float]:

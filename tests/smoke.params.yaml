@@ -166,6 +166,7 @@ track:                        # Bayes filter over the map's views along each dri
   temperature: 0.8            # likelihood exp(-z / temperature), z the frame's normalised distance
   estimate: mean              # mean (posterior mean near the mode) | mode
   mean_window_m: 2.0
+  icp_hold_m: 10.0
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [fog_mor30, dropout_25, blackout]

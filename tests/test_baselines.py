@@ -57,6 +57,28 @@ def test_icp_recovers_a_known_offset(turned):
     np.testing.assert_allclose(xy, [10.0 - dy, 5.0 + dx], atol=0.05)
 
 
+def test_depth_icp_two_passes_recover_a_known_offset():
+    """The camera's settings (DEPTH_ICP: a 1 m pass, then a 0.5 m one) on a scan 0.5 m ahead,
+    0.4 m left and turned 3°, with range noise growing with the range squared as a depth
+    camera's does: the narrow pass ends closer than the wide one alone."""
+    import dataclasses
+
+    from streetloc.refine import DEPTH_ICP
+
+    map_pts = synthetic_scan()
+    dx, dy, dyaw = 0.5, 0.4, math.radians(3.0)
+    query = _rot_z(map_pts - np.array([dx, dy, 0.0]), -dyaw)
+    r = np.linalg.norm(query, axis=1, keepdims=True)
+    query = query * (1.0 + np.random.default_rng(3).normal(0.0, 0.002, (len(query), 1)) * r)
+    target = icp_target(map_pts, DEPTH_ICP)
+    rel, fitness = icp_relative_pose(query, target, yaw_matrix(0.0), DEPTH_ICP)
+    wide, wide_fitness = icp_relative_pose(query, target, yaw_matrix(0.0),
+                                           dataclasses.replace(DEPTH_ICP, fine_correspondence_m=0.0))
+    assert fitness == wide_fitness  # the plausibility check reads the wide pass's fitness
+    np.testing.assert_allclose(rel[:2, 3], [dx, dy], atol=0.05)
+    assert np.hypot(*(rel[:2, 3] - [dx, dy])) <= np.hypot(*(wide[:2, 3] - [dx, dy])) + 1e-9
+
+
 def test_ring_key_is_the_mean_of_each_rings_bins():
     from streetloc.scancontext import ring_key
 

@@ -66,6 +66,7 @@ BAD_PARAMS = [
     ("localize.index", "annoy", "expected one of brute, kdtree, hnsw"),
     ("localize.hnsw_ef_search", 0, "allowed range [1,"),
     ("localize.track_neighbours", 0, "allowed range [1,"),
+    ("track.icp_hold_m", -1.0, "allowed range [0.0,"),
     ("odometry.wheel_noise_sigma", -0.1, "allowed range [0.0,"),
     ("odometry.slip_factor", 0.5, "allowed range [1.0,"),
     ("images.depth_sampling", "sparse", "expected one of dense, lidar_beams"),

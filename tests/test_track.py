@@ -182,3 +182,30 @@ def test_neighbour_views_map_database_rows_to_views_once_each():
     assert views[0].tolist() == [3, 13, 4, -1, -1] and d[0, :3].tolist() == pytest.approx([0.1, 0.3, 0.5])
     assert views[1].tolist() == [17, 7, 0, 1, -1]
     assert np.isinf(d[0, 3:]).all()
+
+
+def test_a_frame_without_a_kept_registration_is_held_on_the_last_one_by_odometry():
+    from streetloc.track import hold_registrations
+
+    # Odometry in the segment frame: straight ahead, 0.5 m a frame, then a 90° left turn.
+    odom = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, math.pi / 2],
+                     [30.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    segments = np.array([0, 0, 0, 0, 0, 1])
+    # Registered world pose at frame 0: (10, 5) facing +y; later frames not registered.
+    pose = np.array([[10.0, 5.0, math.pi / 2]] + [[0.0, 0.0, 0.0]] * 5)
+    kept = np.array([True, False, False, False, False, False])
+    own = np.array([[10.0, 5.0], [10.0, 5.5], [11.0, 6.0], [11.9, 6.0], [10.0, 35.0], [10.0, 6.0]])
+    out, held = hold_registrations(segments, odom, pose, kept, own, hold_m=10.0, max_correction_m=2.0)
+    np.testing.assert_allclose(out[1], [10.0, 5.5, math.pi / 2], atol=1e-12)  # 0.5 m along +y
+    assert held[1] and held[2] and held[3]
+    np.testing.assert_allclose(out[3, 2], math.pi, atol=1e-12)  # turned on by the odometry's 90°
+    assert not held[4]  # 30 m since the fix: beyond hold_m
+    assert not held[5]  # another segment: nothing to hold
+    # A held pose must stay a plausible correction of the frame's own estimate.
+    far = own.copy()
+    far[2] = [20.0, 20.0]
+    _, held_far = hold_registrations(segments, odom, pose, kept, far, hold_m=10.0, max_correction_m=2.0)
+    assert not held_far[2] and held_far[1]
+    # Off at 0; kept frames are never changed.
+    out0, held0 = hold_registrations(segments, odom, pose, kept, own, hold_m=0.0, max_correction_m=2.0)
+    assert not held0.any() and np.array_equal(out0, pose)
