@@ -1,12 +1,31 @@
 """Scale study: the pipeline on cities of 4, 10 and 20 streets (not part of ``dvc repro``).
 
-For each city size the pipeline's own library functions run, stage by stage, each
-stage in a fresh child process: ``simulate`` (map and query drives), ``images`` (only
-the LiDAR image kinds the studied modes read), ``train`` (the ``drives`` protocol's
-LiDAR 2.5D CNN, once with street labels and once with place labels, ``train.labels``),
-``localize`` (``lidar`` and ``lidar_icp`` with each CNN; ``scancontext`` and ``oracle``,
-which use no CNN, once) on the ``drives`` protocol, then the metrics of
-``streetloc.evaluate.table_metrics``: street accuracy, ``med_m`` and ``recall1_5m``.
+For each city size the pipeline's own library functions run on the ``drives`` protocol,
+stage by stage, each stage in a fresh child process (the names of ``measured.stages``):
+
+* ``simulate``: the map and query drives;
+* ``images``: only the LiDAR image kinds the studied modes read;
+* ``train_street``, ``train_place``: the LiDAR 2.5D CNN with street labels and with place
+  labels (``train.labels``);
+* ``localize_street``, ``localize_place``: ``lidar`` and ``lidar_icp`` with that CNN;
+  ``localize_baselines``: ``scancontext`` and ``oracle``, which use no CNN, once. Each
+  distance mode's nearest views are saved as the pipeline's ``localize`` stage saves them
+  (``localize.write_neighbours``), for the track stages;
+* ``track_street``, ``track_place``: the pipeline's ``track`` stage
+  (``streetloc.tracking.track_all``, the Bayes filter of ``streetloc.track`` over the map's
+  views along the query drive's wheel odometry, with the base params' ``track`` and
+  ``odometry`` sections) on ``lidar`` with that CNN, and ``lidar_icp`` refined from the
+  tracked ``lidar`` estimate; ``track_baselines``: ``scancontext``. ``oracle`` saves no
+  neighbours and is not tracked (nor is it in the pipeline). The ICP targets of the
+  tracked matches are built from the map scans (the pipeline's track stage reads the same
+  targets from the file its localize stage saved).
+
+Then the metrics of ``streetloc.evaluate.table_metrics``: street accuracy, ``med_m`` and
+``recall1_5m`` of every mode, single frame (``metrics.<mode>``) and tracked
+(``metrics.<mode>@tracked``, with ``first_fix_m`` as well: the metres driven before a
+lasting fix within 5 m, mean over the drive's segments), per label type for the CNN modes
+(``street``, ``place``; ``none`` for the others), and which label type does better
+(``better_labels``).
 
 Sizes (``--sizes``, ``N`` or ``N:SIDE_M``): 4 streets in 100 m (2 × 2, 0.01 km², the
 pipeline's ``params.yaml``), 10 streets in 500 m (5 × 5, 0.25 km²), 20 streets in
@@ -28,7 +47,8 @@ they change from run to run; every other figure in ``scale.json`` is determinist
 
 Outputs under ``--out`` (default ``reports/scale``): ``scale.json`` (rewritten after each
 size) and ``scale.png`` (street accuracy, ``med_m`` and ``recall1_5m`` against the city's
-area, per mode and label type). The commands that regenerate the committed results:
+area, per mode and label type: single frames solid, tracked dashed). The commands that
+regenerate the committed results:
 
     python benchmarks/scale_study.py --sizes 4,10 --spacing 2 --out reports/scale
     python benchmarks/scale_study.py --sizes 4,10,20 --spacing 2 --out reports/scale   # 1 km² as well
@@ -66,6 +86,10 @@ DEFAULT_SIDES = {4: 100.0, 10: 500.0, 20: 1000.0}  # streets → side of the squ
 MODES_STUDIED = ("lidar", "lidar_icp", "scancontext", "oracle")
 CNN_MODES = ("lidar", "lidar_icp")  # the modes whose answers depend on the CNN (and so on its labels)
 BASELINE_MODES = ("scancontext", "oracle")
+TRACKED = "@tracked"  # metrics key suffix of a mode filtered over the drive (``lidar@tracked``)
+TRACKED_CNN = ("lidar",)  # distance modes tracked with each CNN; ``track_all`` refines ``lidar_icp`` from it
+TRACKED_BASELINES = ("scancontext",)
+TRACKED_STUDIED = tuple(f"{m}{TRACKED}" for m in ("lidar", "lidar_icp", "scancontext"))
 LABELS = ("street", "place")
 METRICS = ("street_accuracy", "med_m", "recall1_5m")
 PROTOCOL = "drives"
@@ -163,7 +187,7 @@ def stage_train(spec: dict) -> dict:
 def stage_localize(spec: dict) -> dict:
     from streetloc.cnn import set_deterministic
     from streetloc.io import atomic_write_text
-    from streetloc.localize import localize_all
+    from streetloc.localize import localize_all, write_neighbours
     from streetloc.protocols import protocol_frames
     from streetloc.train import read_index
 
@@ -179,17 +203,59 @@ def stage_localize(spec: dict) -> dict:
     label = spec["labels"]
     models = work / f"models_{label if label != 'none' else 'street'}"  # unused by the baselines
     modes = tuple(spec["modes"])
+    near: dict = {}
     tables = localize_all(db, raw / db_drive, images / db_drive, queries, raw / q_drive, images / q_drive,
-                          models, PROTOCOL, lp, sensors, modes=modes)
-    queries_dir = work / "queries"
+                          models, PROTOCOL, lp, sensors, modes=modes, neighbours=near)
+    queries_dir, neighbours_dir = work / "queries", work / "neighbours"
     queries_dir.mkdir(exist_ok=True)
+    neighbours_dir.mkdir(exist_ok=True)
     for name, table in tables.items():
         atomic_write_text(queries_dir / f"{label}_{name}.csv", table.to_csv(index=False, float_format="%.6f"))
+    for name, arrays in near.items():  # what the track stage filters
+        write_neighbours(neighbours_dir / f"{label}_{name}.npz", queries["frame"].to_numpy(),
+                         db["frame"].to_numpy(), arrays)
     return {"queries": len(queries), "database_frames": len(db)}
 
 
+def stage_track(spec: dict) -> dict:
+    """The pipeline's track stage (``streetloc.tracking.run_track_stage``) on the study's files."""
+    import pandas as pd
+
+    from streetloc.io import atomic_write_text
+    from streetloc.protocols import protocol_frames
+    from streetloc.track import TrackSpec
+    from streetloc.tracking import read_neighbours, track_all, tracking_summary
+    from streetloc.train import read_index
+
+    p = _load(spec)
+    tp = p.train
+    work = Path(spec["work"])
+    raw, images = work / "raw", work / "images"
+    map_index, query_index = read_index(images, "map"), read_index(images, "query")
+    db, db_drive, queries, q_drive = protocol_frames(PROTOCOL, map_index, query_index,
+                                                     tp.split_train_fraction, tp.split_seed)
+    sensors = json.loads((raw / "map" / "sensors.json").read_text())
+    poses_path = raw / q_drive / "poses.csv"
+    label = spec["labels"]
+    neighbours = {name: read_neighbours(work / "neighbours" / f"{label}_{name}.npz",
+                                        queries["frame"].to_numpy(), db["frame"].to_numpy())
+                  for name in spec["modes"]}
+    # No targets file: the ICP targets of the tracked matches' map frames are built from the map
+    # scans, as the study's localize stage builds them for the single-frame matches.
+    tables = track_all(db, queries, pd.read_csv(poses_path), neighbours, TrackSpec(**p.track.model_dump()),
+                       raw / db_drive, raw / q_drive, sensors, None, False, poses_path)
+    tracked_dir = work / "tracked"
+    tracked_dir.mkdir(exist_ok=True)
+    for name, table in tables.items():
+        atomic_write_text(tracked_dir / f"{label}_{name}.csv", table.to_csv(index=False, float_format="%.6f"))
+    summaries = {name: tracking_summary(table) for name, table in tables.items()}
+    for name, summary in summaries.items():
+        log.info("tracked %s (%s labels): first fix %.1f m", name, label, summary["first_fix_m"])
+    return summaries
+
+
 STAGES = {"simulate": stage_simulate, "images": stage_images, "train": stage_train,
-          "localize": stage_localize}
+          "localize": stage_localize, "track": stage_track}
 
 
 def run_stage_here(name: str, spec_file: Path) -> None:
@@ -295,13 +361,35 @@ def table_figures(path: Path) -> dict:
     from streetloc.evaluate import table_metrics
 
     m = table_metrics(pd.read_csv(path))
-    return {"n_queries": m["n_queries"], **{k: m[k] for k in METRICS}}
+    extra = {"first_fix_m": m["first_fix_m"]} if "first_fix_m" in m else {}  # a tracked table's
+    return {"n_queries": m["n_queries"], **{k: m[k] for k in METRICS}, **extra}
 
 
 def better(a: dict, b: dict, key: str, higher: bool) -> str:
     if a[key] == b[key]:
         return "tie"
     return LABELS[0] if (a[key] > b[key]) == higher else LABELS[1]
+
+
+def label_verdict(a: dict, b: dict) -> dict[str, str]:
+    """Which label type (street ``a``, place ``b``) localizes better, figure by figure."""
+    out = {"by_med_m": better(a, b, "med_m", higher=False),
+           "by_street_accuracy": better(a, b, "street_accuracy", higher=True),
+           "by_recall1_5m": better(a, b, "recall1_5m", higher=True)}
+    if "first_fix_m" in a and "first_fix_m" in b:
+        out["by_first_fix_m"] = better(a, b, "first_fix_m", higher=False)
+    return out
+
+
+def collect_metrics(work: Path, labels: tuple[str, ...]) -> dict[str, dict]:
+    """``metrics[mode][label]``: single-frame modes from ``queries/``, tracked ones from ``tracked/``."""
+    metrics: dict[str, dict] = {}
+    for mode in (*MODES_STUDIED, *TRACKED_STUDIED):
+        base, tracked = mode.removesuffix(TRACKED), mode.endswith(TRACKED)
+        folder = work / ("tracked" if tracked else "queries")
+        for label in (labels if base in CNN_MODES else ("none",)):
+            metrics.setdefault(mode, {})[label] = table_figures(folder / f"{label}_{base}.csv")
+    return metrics
 
 
 def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace, work: Path) -> dict:
@@ -328,17 +416,16 @@ def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace
             "localize", {**spec, "labels": label, "index": index, "modes": list(CNN_MODES)}, work)
     _, stages["localize_baselines"] = run_stage(
         "localize", {**spec, "labels": "none", "index": index, "modes": list(BASELINE_MODES)}, work)
-    metrics: dict[str, dict] = {}
-    for mode in MODES_STUDIED:
-        for label in (labels if mode in CNN_MODES else ("none",)):
-            metrics.setdefault(mode, {})[label] = table_figures(work / "queries" / f"{label}_{mode}.csv")
+    for label in labels:
+        _, stages[f"track_{label}"] = run_stage(
+            "track", {**spec, "labels": label, "modes": list(TRACKED_CNN)}, work)
+    _, stages["track_baselines"] = run_stage(
+        "track", {**spec, "labels": "none", "modes": list(TRACKED_BASELINES)}, work)
+    metrics = collect_metrics(work, labels)
     verdict = {}
     if len(labels) == 2:
-        for mode in CNN_MODES:
-            a, b = metrics[mode][LABELS[0]], metrics[mode][LABELS[1]]
-            verdict[mode] = {"by_med_m": better(a, b, "med_m", higher=False),
-                             "by_street_accuracy": better(a, b, "street_accuracy", higher=True),
-                             "by_recall1_5m": better(a, b, "recall1_5m", higher=True)}
+        for mode in (*CNN_MODES, *(f"{m}{TRACKED}" for m in CNN_MODES)):
+            verdict[mode] = label_verdict(metrics[mode][LABELS[0]], metrics[mode][LABELS[1]])
     frames = sim["map"]["frames"] + sim["query"]["frames"]
     metres = sim["map"]["metres"] + sim["query"]["metres"]
     n_images = img["map"]["images"] + img["query"]["images"]
@@ -358,6 +445,7 @@ def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace
         "metrics": metrics,
         "better_labels": verdict,
         "sim_max_time_per_street_s": p.sim.max_time_per_street_s,
+        "track": p.track.model_dump(),
         "measured": {
             "stages": stages,
             "simulate_ms_per_frame": round(1000 * stages["simulate"]["wall_s"] / frames, 2),
@@ -368,21 +456,30 @@ def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace
     }
 
 
+LABEL_MARKERS = {"street": "o", "place": "s", "none": "^"}
+
+
 def plot(results: list[dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(5 * len(METRICS), 4), constrained_layout=True)
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(5 * len(METRICS) + 3, 4), layout="constrained")
     area = [r["area_km2"] for r in results]
+    order = (*MODES_STUDIED, *TRACKED_STUDIED)
     series = sorted({(m, lab) for r in results for m, by in r["metrics"].items() for lab in by},
-                    key=lambda s: (MODES_STUDIED.index(s[0]), s[1]))
+                    key=lambda s: (order.index(s[0]), s[1]))
+    # One colour per single-frame mode and label type, shared by its tracked line (dashed).
+    pairs = sorted({(m.removesuffix(TRACKED), lab) for m, lab in series},
+                   key=lambda s: (MODES_STUDIED.index(s[0]), s[1]))
+    colours = {pair: f"C{i % 10}" for i, pair in enumerate(pairs)}
     for ax, key in zip(axes, METRICS):
         for mode, label in series:
             ys = [r["metrics"].get(mode, {}).get(label, {}).get(key, math.nan) for r in results]
             name = mode if label == "none" else f"{mode} ({label} labels)"
-            ax.plot(area, ys, marker="o", linestyle="--" if label == "place" else "-", label=name)
+            ax.plot(area, ys, label=name, color=colours[(mode.removesuffix(TRACKED), label)],
+                    marker=LABEL_MARKERS[label], linestyle="--" if mode.endswith(TRACKED) else "-")
         if len(set(area)) > 1:
             ax.set_xscale("log")
         ax.set_xticks(area, [f"{r['streets']} streets\n{r['area_km2']:g} km²" for r in results])
@@ -391,7 +488,8 @@ def plot(results: list[dict], path: Path) -> None:
         ax.set_ylabel(key)
         ax.set_title(f"{key} against city size ({PROTOCOL} protocol)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    # Beside the panels: a dozen series would cover one panel's points.
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center", fontsize=8)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -451,7 +549,7 @@ def main() -> None:
     work_root = args.work or Path(tempfile.mkdtemp(prefix="scale_study_", dir="/tmp"))
     args.out.mkdir(parents=True, exist_ok=True)
     doc = {"command": canonical_command(args), "base_params": args.base_params, "protocol": PROTOCOL,
-           "modes": list(MODES_STUDIED),
+           "modes": list(MODES_STUDIED), "tracked_modes": list(TRACKED_STUDIED),
            "index_rule": (f"brute force up to {args.brute_max_rows} database rows, hnsw above"
                           if args.index == "auto" else args.index),
            "measured_how": "wall_s: the stage's child process, start to exit; main_rss_mib / worker_rss_mib: "
@@ -468,8 +566,9 @@ def main() -> None:
         r = doc["sizes"][-1]
         for mode, by in r["metrics"].items():
             for label, m in by.items():
-                log.info("%2d streets  %-11s %-6s street accuracy %.3f  med %.2f m  recall@1 5 m %.3f",
-                         streets, mode, label, m["street_accuracy"], m["med_m"], m["recall1_5m"])
+                fix = f"  first fix {m['first_fix_m']:.1f} m" if "first_fix_m" in m else ""
+                log.info("%2d streets  %-20s %-6s street accuracy %.3f  med %.2f m  recall@1 5 m %.3f%s",
+                         streets, mode, label, m["street_accuracy"], m["med_m"], m["recall1_5m"], fix)
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
     if not keep:
