@@ -156,7 +156,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_m: 32
   hnsw_ef_construction: 80
   hnsw_ef_search: 64
-  track_neighbours: 100       # nearest views kept per query for the track stage
+  track_neighbours: 1         # nearest views kept per query for the track stage (1: measured best, README)
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)
   motion_sigma_m: 0.25        # along-street spread per update

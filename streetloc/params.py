@@ -262,8 +262,9 @@ class LocalizeParams(_Section):
     hnsw_m: int = Field(32, ge=4, le=128)
     hnsw_ef_construction: int = Field(80, ge=8, le=1024)
     hnsw_ef_search: int = Field(64, ge=1, le=4096)
-    # Nearest database views (and distances) kept per query for the track stage.
-    track_neighbours: int = Field(100, ge=1, le=10000)
+    # Nearest database views (and distances) kept per query for the track stage. 1: the
+    # filter's observation is "this view", the best measured (README, track).
+    track_neighbours: int = Field(1, ge=1, le=10000)
 
 
 class TrackParams(_Section):
