@@ -223,8 +223,12 @@ class ImagesParams(_Section):
     # MOR (m) of the thinned LiDAR views (lidar25d_thinned: the scan as fog of that
     # visibility would thin it); 0: none are made.
     thinned_mor_m: float = Field(40.0, ge=0.0, le=10000.0)
-    # DROR de-noising of every LiDAR scan (Charron et al., 2018; streetloc/dror.py)
-    dror: bool = True
+    # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018;
+    # streetloc/dror.py). Off by default: the PCA noise filter already removes the isolated
+    # returns there, and DROR's loss of real far returns cost the camera modes matched against
+    # the map more than it gave in weather (README, Weather). ICP's query scans are
+    # de-noised by DROR either way (streetloc/refine.py: IcpSpec.dror_query).
+    dror: bool = False
     dror_radius_multiplier: float = Field(3.0, gt=0.0, le=50.0)
     dror_min_neighbours: int = Field(3, ge=1, le=50)
     dror_min_radius_m: float = Field(0.04, gt=0.0, le=5.0)
