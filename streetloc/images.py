@@ -84,11 +84,16 @@ class ImageSpecs:
     lidar_max_range_m: float
 
 
+def lidar_height_m(sensors: dict) -> float:
+    """The LiDAR's height above level ground, from a drive's ``sensors.json``."""
+    return sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
+
+
 def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
     lidar = sensors["lidar"]
     return ImageSpecs(
         axes=p.axes,
-        ground=GroundSpec(sensors["base_height_m"] + lidar["mount_xyz_base"][2], p.ground_band_m,
+        ground=GroundSpec(lidar_height_m(sensors), p.ground_band_m,
                           p.ground_clearance_m),
         noise=NoiseSpec(p.noise_filter, p.noise_min_radius_m, p.noise_spacing_factor, p.noise_min_close,
                         p.noise_residual_factor),

@@ -38,7 +38,7 @@ import pandas as pd
 from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
 from streetloc.depth25d import CameraModel, depth_to_points
 from streetloc.dror import dror_keep_mask
-from streetloc.images import KIND_SENSOR
+from streetloc.images import KIND_SENSOR, lidar_height_m
 from streetloc.io import (
     InputError,
     atomic_dir,
@@ -121,7 +121,8 @@ def query_sensor(name: str) -> str:
     return KIND_SENSOR[mode.query]
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """Angles (radians) wrapped to [−π, π)."""
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -142,7 +143,7 @@ def _turned_database(db: pd.DataFrame, turned_blocks: list[bool]) -> tuple:
     reps = len(turned_blocks)
     xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
     yaw = db["yaw"].to_numpy()
-    yaw = np.concatenate([_wrap(yaw + math.pi) if t else yaw for t in turned_blocks])
+    yaw = np.concatenate([wrap_angles(yaw + math.pi) if t else yaw for t in turned_blocks])
     turned = np.repeat(np.array(turned_blocks, dtype=bool), len(db))
     return (xy, yaw, np.tile(db["street"].to_numpy(), reps), np.tile(db["frame"].to_numpy(), reps),
             turned)
@@ -203,7 +204,7 @@ def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.nda
         "pred_x": pred_xy[:, 0], "pred_y": pred_xy[:, 1],
         "error_m": np.linalg.norm(pred_xy - q_xy, axis=1),
         "pred_yaw": pred_yaw,
-        "yaw_error_deg": np.degrees(np.abs(_wrap(pred_yaw - queries["yaw"].to_numpy()))),
+        "yaw_error_deg": np.degrees(np.abs(wrap_angles(pred_yaw - queries["yaw"].to_numpy()))),
         "top1_frame": top_frame,
         "top1_turned": top_turned.astype(int),
         "top1_true_distance_m": np.linalg.norm(top_xy - q_xy, axis=1),
@@ -292,7 +293,7 @@ def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, 
     classes = np.unique(db["street"].to_numpy())
     pred_street = db["street"].to_numpy()[top]
     db_xy = db[["x", "y"]].to_numpy()
-    pred_yaw = _wrap(db["yaw"].to_numpy()[top] + top_yaw)
+    pred_yaw = wrap_angles(db["yaw"].to_numpy()[top] + top_yaw)
     shares = (pred_street[:, None] == classes[None, :]).astype(float)
     frames = db["frame"].to_numpy()[top]
     table = result_table(queries, classes, pred_street, db_xy[top], pred_yaw, shares, frames,
@@ -367,7 +368,7 @@ def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     min_z = None
     if spec.min_height_m is not None and sensors is not None:
         # Level ground under the sensor (the city's roads are flat; the robot barely tilts).
-        min_z = spec.min_height_m - (sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2])
+        min_z = spec.min_height_m - lidar_height_m(sensors)
     xs, ys, yaws, fitness, accepted = [], [], [], [], []
     for qf, mf, turned, own in zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
                                    table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()):
@@ -390,7 +391,7 @@ def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     out["pred_x"], out["pred_y"], out["pred_yaw"] = xs, ys, yaws
     q_xy = table[["true_x", "true_y"]].to_numpy()
     out["error_m"] = np.linalg.norm(out[["pred_x", "pred_y"]].to_numpy() - q_xy, axis=1)
-    out["yaw_error_deg"] = np.degrees(np.abs(_wrap(np.array(yaws) - queries["yaw"].to_numpy())))
+    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(np.array(yaws) - queries["yaw"].to_numpy())))
     out["icp_fitness"] = fitness
     out["icp_accepted"] = accepted
     return out
@@ -428,7 +429,7 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
         needed = MODES[name].refines
         if needed is not None and needed not in modes:
             raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
-    sensor_height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
+    sensor_height = lidar_height_m(sensors)
     tables: dict[str, pd.DataFrame] = {}
     for name, mode in MODES.items():
         if name not in modes:

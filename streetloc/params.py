@@ -226,7 +226,7 @@ class ImagesParams(_Section):
     # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018;
     # streetloc/dror.py). Off by default: the PCA noise filter already removes the isolated
     # returns there, and DROR's loss of real far returns cost the camera modes matched against
-    # the map more than it gave in weather (README, Weather). ICP's query scans are
+    # the map more than it gave in weather (README, localize). ICP's query scans are
     # de-noised by DROR either way (streetloc/refine.py: IcpSpec.dror_query).
     dror: bool = False
     dror_radius_multiplier: float = Field(3.0, gt=0.0, le=50.0)

@@ -29,6 +29,7 @@ from streetloc.localize import (
     refine_with_icp,
     result_table,
     trajectory_tum,
+    wrap_angles,
 )
 from streetloc.refine import icp_spec
 from streetloc.track import (
@@ -114,8 +115,7 @@ def held_table(refined: pd.DataFrame, own: pd.DataFrame, queries: pd.DataFrame, 
     out["pred_x"], out["pred_y"], out["pred_yaw"] = pose[:, 0], pose[:, 1], pose[:, 2]
     # As refine_with_icp computes them (the held rows change, the others keep their bits).
     out["error_m"] = np.linalg.norm(pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)
-    turn = (pose[:, 2] - queries["yaw"].to_numpy() + np.pi) % (2 * np.pi) - np.pi
-    out["yaw_error_deg"] = np.degrees(np.abs(turn))
+    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(pose[:, 2] - queries["yaw"].to_numpy())))
     out["icp_held"] = held.astype(int)
     return out
 
