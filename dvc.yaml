@@ -161,6 +161,7 @@ stages:
     - streetloc/exactmath.py
     - streetloc/exacttorch.py
     - streetloc/executor.py
+    - streetloc/icptrack.py
     - streetloc/ihs.py
     - streetloc/images.py
     - streetloc/intensity.py
@@ -260,6 +261,7 @@ stages:
     - streetloc/exacttorch.py
     - streetloc/executor.py
     - streetloc/faults.py
+    - streetloc/icptrack.py
     - streetloc/ihs.py
     - streetloc/images.py
     - streetloc/intensity.py

@@ -166,6 +166,8 @@ track:                        # Bayes filter over the map's views along each dri
   estimate: mean              # mean (posterior mean near the mode) | mode
   mean_window_m: 2.0
   icp_hold_m: 10.0            # ICP modes: a frame without a kept registration carries the last one on by odometry this far
+  icp_follow_step_m: 0.5      # ICP modes: register from the odometry's prediction; kept when it moves it at most this (0: off)
+  icp_relocalize_m: 5.0       # ... until it has disagreed with the filter's estimate this many metres: re-localize
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, fog_mor50, fog_mor30, fog_mor20, rain_5mmh, rain_25mmh, rain_50mmh,

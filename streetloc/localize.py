@@ -348,6 +348,45 @@ def query_cloud(q_raw: Path, frame: int, cloud: str, camera: CameraModel | None,
     return pts if min_z_m is None else pts[pts[:, 2] > min_z_m]
 
 
+class QueryRegistration:
+    """Point-to-plane ICP of one query drive's frames against the map's saved scans.
+
+    :meth:`register` aligns a query frame's ``cloud`` (:func:`query_cloud`) with a map frame's
+    target from an initial relative pose; :meth:`world_pose` turns the result into a world
+    pose. The tracked ICP modes (:mod:`streetloc.icptrack`) register each frame at a guess of
+    their own, :func:`refine_with_icp` at the match."""
+
+    def __init__(self, db: pd.DataFrame, q_raw: Path, spec: IcpSpec, targets: dict[int, tuple],
+                 cloud: str = "lidar", sensors: dict | None = None) -> None:
+        self.spec, self.targets, self.cloud, self.q_raw = spec, targets, cloud, q_raw
+        self.db_by_frame = db.set_index("frame")
+        self.camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
+        self.max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
+        self.dror_azimuth = None
+        if spec.dror_query and cloud == "lidar":
+            self.dror_azimuth = 360.0 / sensors["lidar"]["azimuth_steps"] if sensors is not None else 1.0
+        self.min_z = None
+        if spec.min_height_m is not None and sensors is not None:
+            # Level ground under the sensor (the city's roads are flat; the robot barely tilts).
+            self.min_z = spec.min_height_m - lidar_height_m(sensors)
+
+    def query_points(self, query_frame: int) -> np.ndarray:
+        return query_cloud(self.q_raw, query_frame, self.cloud, self.camera, self.max_range,
+                           self.dror_azimuth, self.min_z)
+
+    def register(self, query_frame: int, map_frame: int, init: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """(relative pose, fitness) of the query in the map frame's sensor frame, or None when
+        the query cloud has nothing to register (a blank depth image)."""
+        q_pts = self.query_points(query_frame)
+        if len(q_pts) < 3:
+            return None
+        return icp_relative_pose(q_pts, self.targets[map_frame], init, self.spec)
+
+    def world_pose(self, map_frame: int, rel: np.ndarray) -> tuple[np.ndarray, float]:
+        row = self.db_by_frame.loc[map_frame]
+        return refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
+
+
 def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
                     q_raw: Path, spec: IcpSpec, targets_file: Path | None = None,
                     reuse: bool = False, cloud: str = "lidar", sensors: dict | None = None) -> pd.DataFrame:
@@ -357,30 +396,19 @@ def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`).
     A registration that fails :func:`streetloc.refine.plausible_registration` (or a cloud with
     nothing to register) keeps the mode's own estimate (``icp_accepted`` 0)."""
-    db_by_frame = db.set_index("frame")
     out = table.copy()
     targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
-    camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
-    max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
-    dror_azimuth = None
-    if spec.dror_query and cloud == "lidar":
-        dror_azimuth = 360.0 / sensors["lidar"]["azimuth_steps"] if sensors is not None else 1.0
-    min_z = None
-    if spec.min_height_m is not None and sensors is not None:
-        # Level ground under the sensor (the city's roads are flat; the robot barely tilts).
-        min_z = spec.min_height_m - lidar_height_m(sensors)
+    registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors)
     xs, ys, yaws, fitness, accepted = [], [], [], [], []
     for qf, mf, turned, own in zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
                                    table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()):
-        q_pts = query_cloud(q_raw, int(qf), cloud, camera, max_range, dror_azimuth, min_z)
-        row = db_by_frame.loc[int(mf)]
         fit, keep = 0.0, False
-        if len(q_pts) >= 3:  # else nothing to register (a blank depth image)
-            init = yaw_matrix(math.pi if turned else 0.0)
-            rel, fit = icp_relative_pose(q_pts, targets[int(mf)], init, spec)
+        result = registration.register(int(qf), int(mf), yaw_matrix(math.pi if turned else 0.0))
+        if result is not None:
+            rel, fit = result
             keep = plausible_registration(rel, fit, spec)
         if keep:
-            xy, yaw = refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
+            xy, yaw = registration.world_pose(int(mf), rel)
         else:
             xy, yaw = own[:2], float(own[2])
         xs.append(float(xy[0]))

@@ -283,6 +283,11 @@ class TrackParams(_Section):
     # ICP modes: a frame without a kept registration takes the last kept one carried on by the
     # odometry, for at most this many metres (0: off).
     icp_hold_m: float = Field(10.0, ge=0.0, le=100.0)
+    # ICP modes: each frame registered from the odometry's prediction of the last kept pose;
+    # kept when it moved the prediction at most this far (0: off; streetloc/icptrack.py) ...
+    icp_follow_step_m: float = Field(0.5, ge=0.0, le=5.0)
+    # ... until it has disagreed with the filter's estimate for this many metres driven.
+    icp_relocalize_m: float = Field(5.0, gt=0.0, le=100.0)
 
 
 class RobustnessParams(_Section):

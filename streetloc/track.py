@@ -27,12 +27,8 @@ Each recording segment (``segment`` in ``poses.csv``) starts from a uniform beli
 robot is dropped somewhere in the city (kidnapped). The filter is causal: the estimate at
 a frame reads only that frame and earlier ones.
 
-The ICP modes refine the filter's estimate frame by frame; where a frame's registration is
-not kept (a camera facing open space sees nothing to register), :func:`hold_registrations`
-carries the segment's last kept registration on by the odometry, for ``icp_hold_m`` metres
-at most and only while it stays a plausible correction of the filter's estimate (the ICP
-check's ``max_correction_m``): a short dead-reckoned stretch keeps the lateral offset that
-the map views' positions cannot give.
+The ICP modes track the registration along the drive from the odometry and re-localize
+from this filter's estimate (:mod:`streetloc.icptrack`).
 """
 
 from __future__ import annotations
@@ -43,7 +39,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from streetloc import exactmath
 from streetloc.odometry import odometry_increment
 
 
@@ -56,6 +51,8 @@ class TrackSpec:
     estimate: str = "mean"
     mean_window_m: float = 2.0
     icp_hold_m: float = 10.0
+    icp_follow_step_m: float = 0.5
+    icp_relocalize_m: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -228,34 +225,3 @@ def first_fix_m(segments: np.ndarray, true_xy: np.ndarray, error_m: np.ndarray, 
         else:
             out.append(float(metres[bad[-1] + 1]))
     return float(np.mean(out)) if out else 0.0
-
-
-def hold_registrations(segments: np.ndarray, odometry: np.ndarray, pose: np.ndarray, kept: np.ndarray,
-                       own_xy: np.ndarray, hold_m: float, max_correction_m: float
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """Poses (n, 3: x, y, yaw) where frames without a kept registration (``kept`` False) take
-    their segment's last kept one moved on by the odometry (n, 3: the segment frame's
-    ``odom_x, odom_y, odom_yaw``) — when it moved at most ``hold_m`` since, and the result
-    lies within ``max_correction_m`` of the frame's own estimate ``own_xy``. Causal; returns
-    the poses and which frames were held."""
-    out = np.array(pose, dtype=float, copy=True)
-    held = np.zeros(len(out), dtype=bool)
-    last = -1
-    for t in range(len(out)):
-        if last >= 0 and segments[last] != segments[t]:
-            last = -1
-        if kept[t]:
-            last = t
-            continue
-        if last < 0 or hold_m <= 0:
-            continue
-        fwd, left, turn = odometry_increment(*odometry[last], *odometry[t])
-        if math.hypot(fwd, left) > hold_m:
-            continue
-        x, y, yaw = out[last]
-        c, s = float(exactmath.cos(np.array(yaw))), float(exactmath.sin(np.array(yaw)))
-        cand = np.array([x + c * fwd - s * left, y + s * fwd + c * left,
-                         float(exactmath.wrap_angle(yaw + turn))])
-        if math.hypot(cand[0] - own_xy[t, 0], cand[1] - own_xy[t, 1]) <= max_correction_m:
-            out[t], held[t] = cand, True
-    return out, held

@@ -5,39 +5,42 @@ filter of :mod:`streetloc.track` runs along each recording segment of the query 
 the query's wheel odometry; its estimate per frame becomes a per-query table in the same
 format as ``localize`` writes (``pred_*`` from the estimate's view, ``vote_street_*`` the
 posterior's mass per street, ``top1_*`` the estimate's view). The ICP modes refine the
-tracked estimate as they refine a single frame's match: ``lidar_icp`` from ``lidar``'s,
-``depth25d_icp`` (the camera alone) from ``depth25d``'s; a frame whose registration is not
-kept takes its segment's last kept one carried on by the odometry
-(:func:`streetloc.track.hold_registrations`, ``icp_held`` 1). Trajectories of every mode,
-single frame and tracked, go to TUM files.
+tracked estimate: ``lidar_icp`` from ``lidar``'s, ``depth25d_icp`` (the camera alone) from
+``depth25d``'s, each frame registered from the odometry's prediction of the last kept pose
+when it can be (registration tracking, ``icp_followed`` 1), else at the filter's match, else
+held on the prediction (``icp_held`` 1): :mod:`streetloc.icptrack`. Trajectories of every
+mode, single frame and tracked, go to TUM files.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.spatial import cKDTree
 
+from streetloc.icptrack import FOLLOWED, HELD, MATCH, FollowSpec, follow_drive
 from streetloc.io import InputError, atomic_dir, atomic_write_text, read_npz
 from streetloc.localize import (
     DISTANCE_MODES,
     ICP_TARGETS,
     MODES,
-    refine_with_icp,
+    QueryRegistration,
+    map_icp_targets,
     result_table,
     trajectory_tum,
     wrap_angles,
 )
-from streetloc.refine import icp_spec
+from streetloc.refine import icp_spec, plausible_registration, yaw_matrix
 from streetloc.track import (
     MapViews,
     TrackSpec,
     first_fix_m,
     forward_increments,
-    hold_registrations,
     track_drive,
 )
 from streetloc.train import read_index
@@ -94,29 +97,62 @@ def track_all(db: pd.DataFrame, queries: pd.DataFrame, query_poses: pd.DataFrame
               for name, near in neighbours.items()}
     for name, mode in MODES.items():
         if mode.kind == "icp" and mode.refines in tables:
-            icp = icp_spec(mode.cloud)
-            refined = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw, icp,
-                                      targets_file, reuse_targets, mode.cloud, sensors)
-            tables[name] = held_table(refined, tables[mode.refines], queries, odometry, spec.icp_hold_m,
-                                      icp.max_correction_m)
+            tables[name] = tracked_icp_table(tables[mode.refines], db, db_raw, queries, q_raw, odometry,
+                                             mode.cloud, sensors, targets_file, reuse_targets, spec)
     return tables
 
 
-def held_table(refined: pd.DataFrame, own: pd.DataFrame, queries: pd.DataFrame, odometry: pd.DataFrame,
-               hold_m: float, max_correction_m: float) -> pd.DataFrame:
-    """A tracked ICP table with the frames whose registration was not kept held on the
-    segment's last kept one (:func:`streetloc.track.hold_registrations`)."""
-    pose, held = hold_registrations(
-        odometry["segment"].to_numpy(), odometry[["odom_x", "odom_y", "odom_yaw"]].to_numpy(dtype=float),
-        refined[["pred_x", "pred_y", "pred_yaw"]].to_numpy(dtype=float),
-        refined["icp_accepted"].to_numpy() == 1, own[["pred_x", "pred_y"]].to_numpy(dtype=float),
-        hold_m, max_correction_m)
-    out = refined.copy()
-    out["pred_x"], out["pred_y"], out["pred_yaw"] = pose[:, 0], pose[:, 1], pose[:, 2]
-    # As refine_with_icp computes them (the held rows change, the others keep their bits).
-    out["error_m"] = np.linalg.norm(pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)
-    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(pose[:, 2] - queries["yaw"].to_numpy())))
-    out["icp_held"] = held.astype(int)
+def tracked_icp_table(own: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, q_raw: Path,
+                      odometry: pd.DataFrame, cloud: str, sensors: dict, targets_file: Path | None,
+                      reuse_targets: bool, spec: TrackSpec) -> pd.DataFrame:
+    """A tracked ICP mode's table: the query's ``cloud`` registered along the drive
+    (:func:`streetloc.icptrack.follow_drive`) from the tracked table ``own``'s estimates."""
+    icp = icp_spec(cloud)
+    targets = map_icp_targets(db, db_raw, db["frame"].to_numpy(), icp, targets_file, reuse_targets)
+    registration = QueryRegistration(db, q_raw, icp, targets, cloud, sensors)
+    map_frames = db["frame"].to_numpy()
+    map_pose = db[["x", "y", "yaw"]].to_numpy(dtype=float)
+    nearest_map = cKDTree(map_pose[:, :2])
+    query_frames = queries["frame"].to_numpy()
+
+    def register_at(t: int, predicted: np.ndarray):
+        # Against the map scan nearest the prediction, from the prediction relative to it.
+        i = int(nearest_map.query(predicted[:2])[1])
+        c, s = math.cos(map_pose[i, 2]), math.sin(map_pose[i, 2])
+        dx, dy = predicted[0] - map_pose[i, 0], predicted[1] - map_pose[i, 1]
+        init = yaw_matrix(float(wrap_angles(np.array(predicted[2] - map_pose[i, 2]))))
+        init[0, 3], init[1, 3] = c * dx + s * dy, -s * dx + c * dy
+        result = registration.register(int(query_frames[t]), int(map_frames[i]), init)
+        if result is None:
+            return None
+        xy, yaw = registration.world_pose(int(map_frames[i]), result[0])
+        return np.array([xy[0], xy[1], yaw]), result[1]
+
+    top_frame, top_turned = own["top1_frame"].to_numpy(), own["top1_turned"].to_numpy()
+
+    def register_match(t: int):
+        mf = int(top_frame[t])
+        init = yaw_matrix(math.pi if top_turned[t] else 0.0)
+        result = registration.register(int(query_frames[t]), mf, init)
+        if result is None:
+            return None
+        xy, yaw = registration.world_pose(mf, result[0])
+        return np.array([xy[0], xy[1], yaw]), result[1], plausible_registration(result[0], result[1], icp)
+
+    follow = FollowSpec(spec.icp_hold_m, spec.icp_follow_step_m, spec.icp_relocalize_m, icp.max_correction_m,
+                        icp.min_fitness)
+    res = follow_drive(odometry["segment"].to_numpy(),
+                       odometry[["odom_x", "odom_y", "odom_yaw"]].to_numpy(dtype=float),
+                       own[["pred_x", "pred_y", "pred_yaw"]].to_numpy(dtype=float), register_at,
+                       register_match, follow)
+    out = own.copy()
+    out["pred_x"], out["pred_y"], out["pred_yaw"] = res.pose[:, 0], res.pose[:, 1], res.pose[:, 2]
+    out["error_m"] = np.linalg.norm(res.pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)
+    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(res.pose[:, 2] - queries["yaw"].to_numpy())))
+    out["icp_fitness"] = res.fitness
+    out["icp_accepted"] = np.isin(res.source, (MATCH, FOLLOWED)).astype(int)
+    out["icp_held"] = (res.source == HELD).astype(int)
+    out["icp_followed"] = (res.source == FOLLOWED).astype(int)
     return out
 
 

@@ -167,6 +167,8 @@ track:                        # Bayes filter over the map's views along each dri
   estimate: mean              # mean (posterior mean near the mode) | mode
   mean_window_m: 2.0
   icp_hold_m: 10.0
+  icp_follow_step_m: 0.5
+  icp_relocalize_m: 5.0
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [fog_mor30, dropout_25, blackout]

@@ -67,6 +67,8 @@ BAD_PARAMS = [
     ("localize.hnsw_ef_search", 0, "allowed range [1,"),
     ("localize.track_neighbours", 0, "allowed range [1,"),
     ("track.icp_hold_m", -1.0, "allowed range [0.0,"),
+    ("track.icp_follow_step_m", 9.0, "allowed range [0.0, 5.0]"),
+    ("track.icp_relocalize_m", 0.0, "allowed range (0.0,"),
     ("odometry.wheel_noise_sigma", -0.1, "allowed range [0.0,"),
     ("odometry.slip_factor", 0.5, "allowed range [1.0,"),
     ("images.depth_sampling", "sparse", "expected one of dense, lidar_beams"),

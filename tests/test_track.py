@@ -184,9 +184,24 @@ def test_neighbour_views_map_database_rows_to_views_once_each():
     assert np.isinf(d[0, 3:]).all()
 
 
-def test_a_frame_without_a_kept_registration_is_held_on_the_last_one_by_odometry():
-    from streetloc.track import hold_registrations
+def _hold_only(segments, odom, pose, kept, own, hold_m):
+    """follow_drive with registration tracking off: the match's registration, else the hold."""
+    from streetloc.icptrack import HELD, FollowSpec, follow_drive
 
+    def register_match(t):
+        return (pose[t], 0.9 if kept[t] else 0.1, bool(kept[t]))
+
+    def register_at(t, predicted):
+        raise AssertionError("registration tracking is off")
+
+    full_own = np.column_stack([own, np.zeros(len(own))])
+    res = follow_drive(segments, odom, full_own, register_at, register_match,
+                       FollowSpec(hold_m=hold_m, follow_step_m=0.0, max_correction_m=2.0))
+    out = np.where(np.array(kept)[:, None], pose, res.pose)
+    return out, res.source == HELD, res
+
+
+def test_a_frame_without_a_kept_registration_is_held_on_the_last_one_by_odometry():
     # Odometry in the segment frame: straight ahead, 0.5 m a frame, then a 90° left turn.
     odom = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, math.pi / 2],
                      [30.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -195,17 +210,96 @@ def test_a_frame_without_a_kept_registration_is_held_on_the_last_one_by_odometry
     pose = np.array([[10.0, 5.0, math.pi / 2]] + [[0.0, 0.0, 0.0]] * 5)
     kept = np.array([True, False, False, False, False, False])
     own = np.array([[10.0, 5.0], [10.0, 5.5], [11.0, 6.0], [11.9, 6.0], [10.0, 35.0], [10.0, 6.0]])
-    out, held = hold_registrations(segments, odom, pose, kept, own, hold_m=10.0, max_correction_m=2.0)
+    out, held, res = _hold_only(segments, odom, pose, kept, own, hold_m=10.0)
     np.testing.assert_allclose(out[1], [10.0, 5.5, math.pi / 2], atol=1e-12)  # 0.5 m along +y
     assert held[1] and held[2] and held[3]
     np.testing.assert_allclose(out[3, 2], math.pi, atol=1e-12)  # turned on by the odometry's 90°
     assert not held[4]  # 30 m since the fix: beyond hold_m
     assert not held[5]  # another segment: nothing to hold
+    np.testing.assert_allclose(res.pose[4, :2], own[4])  # neither: the filter's own estimate
     # A held pose must stay a plausible correction of the frame's own estimate.
     far = own.copy()
     far[2] = [20.0, 20.0]
-    _, held_far = hold_registrations(segments, odom, pose, kept, far, hold_m=10.0, max_correction_m=2.0)
+    _, held_far, _ = _hold_only(segments, odom, pose, kept, far, hold_m=10.0)
     assert not held_far[2] and held_far[1]
-    # Off at 0; kept frames are never changed.
-    out0, held0 = hold_registrations(segments, odom, pose, kept, own, hold_m=0.0, max_correction_m=2.0)
-    assert not held0.any() and np.array_equal(out0, pose)
+    # Off at 0.
+    _, held0, _ = _hold_only(segments, odom, pose, kept, own, hold_m=0.0)
+    assert not held0.any()
+
+
+def _corridor_drive(n=40, step=0.5):
+    """A straight drive along +x at y = 0 from x = 0; odometry exact; world = odometry frame."""
+    x = np.arange(n) * step
+    truth = np.column_stack([x, np.zeros(n), np.zeros(n)])
+    return np.zeros(n, int), truth.copy(), truth
+
+
+def test_registration_tracking_rides_out_a_short_wrong_stretch_of_the_filter():
+    from streetloc.icptrack import FOLLOWED, MATCH, FollowSpec, follow_drive
+
+    segments, odom, truth = _corridor_drive()
+    own = truth.copy()
+    wrong = slice(3, 9)  # the filter holds a look-alike place 60 m off for six frames (3 m)
+    own[wrong, 1] = 60.0
+    match_calls = []
+
+    def register_match(t):  # ICP at the filter's match converges there, and looks fine
+        match_calls.append(t)
+        return own[t].copy(), 0.6, True
+
+    def register_at(t, predicted):  # ICP from a good prediction finds the truth
+        if np.hypot(*(predicted[:2] - truth[t, :2])) < 1.0:
+            return truth[t] + [0.01, 0.0, 0.0], 0.8
+        return predicted + [3.0, 0.0, 0.0], 0.8  # slid along a facade: a big jump
+
+    res = follow_drive(segments, odom, own, register_at, register_match, FollowSpec())
+    assert res.source[0] == MATCH and (res.source[1:] == FOLLOWED).all()
+    assert np.abs(res.pose[:, :2] - truth[:, :2]).max() < 0.05
+    assert match_calls == [0]  # the match is registered only where nothing is followed
+    # Without registration tracking the wrong stretch comes through.
+    off = follow_drive(segments, odom, own, register_at, register_match, FollowSpec(follow_step_m=0.0))
+    assert np.allclose(off.pose[wrong, 1], 60.0)
+
+
+def test_registration_tracking_relocalizes_when_the_filter_disagrees_long_enough():
+    from streetloc.icptrack import FOLLOWED, MATCH, FollowSpec, follow_drive
+
+    segments, odom, truth = _corridor_drive()
+    own = truth.copy()
+    first = truth[0] + [0.0, 40.0, 0.0]  # a wrong first registration, 40 m off
+
+    def register_match(t):
+        return (first.copy() if t == 0 else own[t].copy()), 0.6, True
+
+    def register_at(t, predicted):  # a wrong lock registers as well as the truth does
+        return predicted.copy(), 0.6
+
+    spec = FollowSpec(relocalize_m=5.0)
+    res = follow_drive(segments, odom, own, register_at, register_match, spec)
+    err = np.hypot(*(res.pose[:, :2] - truth[:, :2]).T)
+    followed_wrong = np.flatnonzero((res.source == FOLLOWED) & (err > 1.0))
+    # Followed while it has disagreed at most 5 m (10 frames of 0.5 m), then the filter's match.
+    assert followed_wrong.tolist() == list(range(1, 11))
+    assert res.source[11] == MATCH and err[11] < 1e-9
+    assert (err[11:] < 1e-9).all()
+
+
+def test_registration_tracking_is_causal_and_rejects_big_jumps():
+    from streetloc.icptrack import FOLLOWED, FollowSpec, follow_drive
+
+    segments, odom, truth = _corridor_drive()
+    own = truth.copy()
+
+    def make(jump_after):
+        def register_at(t, predicted):
+            return predicted + [(1.0 if t >= jump_after else 0.02), 0.0, 0.0], 0.8
+
+        def register_match(t):
+            return own[t].copy(), 0.6, True
+        return register_at, register_match
+
+    a = follow_drive(segments, odom, own, *make(20), FollowSpec())
+    b = follow_drive(segments, odom, own, *make(30), FollowSpec())
+    assert np.array_equal(a.pose[:20], b.pose[:20]) and np.array_equal(a.source[:20], b.source[:20])
+    assert (a.source[20:] != FOLLOWED).all()  # a 1 m jump from the prediction is not followed
+    assert (b.source[1:30] == FOLLOWED).all()
