@@ -6,6 +6,8 @@ one thread, medians over ``--repeats`` runs taken in turn, and the weights' hash
 Configurations: ``pinned`` is what the pipeline runs (``streetloc.exacttorch``: MKL's
 COMPATIBLE branch, no oneDNN or NNPACK); ``avx2`` the same with MKL's AVX2 branch
 (Intel CPUs only); ``free`` torch's defaults (oneDNN, MKL by CPU: other bits on other CPUs).
+``*_filled``: the same with deterministic mode's fill of every new tensor's memory left on
+(torch's default; the pipeline turns it off: ``cnn.set_deterministic``).
 
 Then the feature paths side by side (pinned kernels, one thread, batch 16, ms per image,
 medians over ``--repeats`` rounds that run the paths in turn): ``dense before`` (the
@@ -43,8 +45,16 @@ RUN = r"""
 import hashlib, json, os, sys, time
 import numpy as np
 config = sys.argv[1]
+import streetloc.cnn as cnn
 from streetloc.cnn import TrainConfig, extract_features, train_cnn  # pins MKL, oneDNN and NNPACK off
 from streetloc.exacttorch import torch
+if config.endswith("_filled"):  # as before: deterministic mode's NaN fill of every new tensor
+    config = config.removesuffix("_filled")
+    pipeline_deterministic = cnn.set_deterministic
+    def filled_deterministic(seed, threads):
+        pipeline_deterministic(seed, threads)
+        torch.utils.deterministic.fill_uninitialized_memory = True
+    cnn.set_deterministic = filled_deterministic
 # MKL reads MKL_CBWR at its first call, which has not happened yet: undo or change the pin.
 if config == "avx2":
     os.environ["MKL_CBWR"] = "AVX2,STRICT"
@@ -108,7 +118,7 @@ def bench_train(repeats: int) -> None:
           f"{before / now:.2f}× faster")
 
 
-CONFIGS = ("pinned", "avx2", "free")
+CONFIGS = ("pinned", "pinned_filled", "avx2", "free", "free_filled")
 BATCH = 16
 
 
@@ -120,11 +130,11 @@ def bench_kernels(repeats: int) -> None:
                                  cwd=ROOT)
             runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
     base = statistics.median(r["train_s"] for r in runs["pinned"])
-    print(f"{'config':8s} {'train epoch (s)':>16s} {'vs pinned':>9s} {'features (ms/img)':>18s}  weights")
+    print(f"{'config':13s} {'train epoch (s)':>16s} {'vs pinned':>9s} {'features (ms/img)':>18s}  weights")
     for c in CONFIGS:
         train = statistics.median(r["train_s"] for r in runs[c])
         feats = statistics.median(r["features_ms"] for r in runs[c])
-        print(f"{c:8s} {train:16.2f} {train / base:9.2f} {feats:18.2f}  {runs[c][0]['weights']}")
+        print(f"{c:13s} {train:16.2f} {train / base:9.2f} {feats:18.2f}  {runs[c][0]['weights']}")
 
 
 def lidar_like_images(n: int, seed: int = 0) -> np.ndarray:

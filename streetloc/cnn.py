@@ -83,9 +83,17 @@ def keep_freed_memory() -> None:
 
 
 def set_deterministic(seed: int, threads: int) -> None:
+    """Seeded, fixed thread count, deterministic kernels. Deterministic mode also fills every
+    new tensor's memory with NaN by default, in case an operation reads memory it did not
+    write; none of ours does (outputs are whole), and the fill of ATen's im2col buffers (a
+    GB per step at batch 128) took half of a training step's time (``benchmarks/bench_cnn.py``:
+    ``pinned`` against ``pinned_filled``, same weights), so it is off. The reproduction tests
+    (forced re-run, serial against parallel) would catch an operation that read unwritten
+    memory."""
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     torch.use_deterministic_algorithms(True)
+    torch.utils.deterministic.fill_uninitialized_memory = False
 
 
 def train_cnn(images: np.ndarray, labels: np.ndarray, n_classes: int, cfg: TrainConfig
