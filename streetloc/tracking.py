@@ -35,6 +35,7 @@ from streetloc.localize import (
     trajectory_tum,
     wrap_angles,
 )
+from streetloc.odometry import odometry_increment
 from streetloc.refine import icp_spec, plausible_registration, yaw_matrix
 from streetloc.track import (
     MapViews,
@@ -116,12 +117,11 @@ def tracked_icp_table(own: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     query_frames = queries["frame"].to_numpy()
 
     def register_at(t: int, predicted: np.ndarray):
-        # Against the map scan nearest the prediction, from the prediction relative to it.
+        # Against the map scan nearest the prediction, from the prediction in that scan's frame.
         i = int(nearest_map.query(predicted[:2])[1])
-        c, s = math.cos(map_pose[i, 2]), math.sin(map_pose[i, 2])
-        dx, dy = predicted[0] - map_pose[i, 0], predicted[1] - map_pose[i, 1]
-        init = yaw_matrix(float(wrap_angles(np.array(predicted[2] - map_pose[i, 2]))))
-        init[0, 3], init[1, 3] = c * dx + s * dy, -s * dx + c * dy
+        forward, left, turn = odometry_increment(*map_pose[i], *predicted)
+        init = yaw_matrix(turn)
+        init[0, 3], init[1, 3] = forward, left
         result = registration.register(int(query_frames[t]), int(map_frames[i]), init)
         if result is None:
             return None
