@@ -83,9 +83,11 @@ stages:
     - streetloc/exactmath.py
     - streetloc/exacttorch.py
     - streetloc/executor.py
+    - streetloc/imagestore.py
     - streetloc/intensity.py
     - streetloc/io.py
     - streetloc/logs.py
+    - streetloc/microbatch.py
     - streetloc/params.py
     - streetloc/protocols.py
     - streetloc/train.py
@@ -116,11 +118,13 @@ stages:
     - streetloc/executor.py
     - streetloc/ihs.py
     - streetloc/images.py
+    - streetloc/imagestore.py
     - streetloc/intensity.py
     - streetloc/io.py
     - streetloc/knn.py
     - streetloc/localize.py
     - streetloc/logs.py
+    - streetloc/microbatch.py
     - streetloc/params.py
     - streetloc/pca25d.py
     - streetloc/plots.py
@@ -164,11 +168,13 @@ stages:
     - streetloc/icptrack.py
     - streetloc/ihs.py
     - streetloc/images.py
+    - streetloc/imagestore.py
     - streetloc/intensity.py
     - streetloc/io.py
     - streetloc/knn.py
     - streetloc/localize.py
     - streetloc/logs.py
+    - streetloc/microbatch.py
     - streetloc/odometry.py
     - streetloc/params.py
     - streetloc/pca25d.py
@@ -208,12 +214,14 @@ stages:
     - streetloc/executor.py
     - streetloc/ihs.py
     - streetloc/images.py
+    - streetloc/imagestore.py
     - streetloc/intensity.py
     - streetloc/io.py
     - streetloc/knn.py
     - streetloc/localize.py
     - streetloc/logs.py
     - streetloc/metrics.py
+    - streetloc/microbatch.py
     - streetloc/odometry.py
     - streetloc/params.py
     - streetloc/pca25d.py
@@ -264,12 +272,14 @@ stages:
     - streetloc/icptrack.py
     - streetloc/ihs.py
     - streetloc/images.py
+    - streetloc/imagestore.py
     - streetloc/intensity.py
     - streetloc/io.py
     - streetloc/knn.py
     - streetloc/localize.py
     - streetloc/logs.py
     - streetloc/metrics.py
+    - streetloc/microbatch.py
     - streetloc/odometry.py
     - streetloc/params.py
     - streetloc/pca25d.py

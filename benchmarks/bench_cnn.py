@@ -21,7 +21,13 @@ features from the dense ones.
 Training loop (``--part train``): one epoch before and after the contiguous-memory, heap-kept
 loop, side by side.
 
-    python benchmarks/bench_cnn.py [--repeats 3] [--part all|kernels|train|features]
+Memory (``--part micro``): one epoch of 256 LiDAR-like images (batch 128, 2 threads), the
+whole mini-batch at once against ``train.micro_batch`` pieces (``streetloc.microbatch``),
+with the images in memory or streamed from a scratch file (``train.stream_images``); per
+configuration, in its own process, the median epoch time and the process's peak RSS
+(``ru_maxrss``; the imports alone, measured first, are the floor).
+
+    python benchmarks/bench_cnn.py [--repeats 3] [--part all|kernels|train|features|micro]
 """
 
 from __future__ import annotations
@@ -101,6 +107,49 @@ else:  # the loop as it was: channels-last memory, glibc's default mapped big bl
         opt.step()
 print(json.dumps({"train_s": time.perf_counter() - t}))
 """
+
+
+MICRO_RUN = r"""
+import json, resource, sys, tempfile, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[3])
+from bench_cnn import lidar_like_images
+from streetloc.cnn import TrainConfig, train_cnn
+from streetloc.imagestore import ScratchFileImages
+micro, stream = int(sys.argv[1]), sys.argv[2] == "stream"
+floor = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+labels = __import__("numpy").random.default_rng(0).integers(0, 4, 256)
+with tempfile.TemporaryDirectory() as tmp:
+    if stream:  # written one image at a time, as train.stream_images does
+        images = ScratchFileImages.write(Path(tmp) / "images.u8", iter(lidar_like_images(256)))
+    else:
+        images = lidar_like_images(256)
+    t = time.perf_counter()
+    train_cnn(images, labels, 4, TrainConfig(1, 128, 3e-4, 0.9, 0, 2, micro_batch=micro))
+    train_s = time.perf_counter() - t
+print(json.dumps({"train_s": train_s, "floor_mib": floor,
+                  "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+MICRO_CONFIGS = ((0, "memory"), (0, "stream"), (32, "stream"), (16, "stream"), (8, "stream"))
+
+
+def bench_micro(repeats: int) -> None:
+    """Epoch time and peak RSS: whole mini-batch against micro-batches, images in memory or
+    streamed; configurations alternate, each in its own process; medians."""
+    runs: dict[tuple, list[dict]] = {c: [] for c in MICRO_CONFIGS}
+    for _ in range(repeats):
+        for c in MICRO_CONFIGS:
+            out = subprocess.run([sys.executable, "-c", MICRO_RUN, str(c[0]), c[1], str(ROOT / "benchmarks")],
+                                 capture_output=True, text=True, check=True, cwd=ROOT)
+            runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    base = statistics.median(r["train_s"] for r in runs[MICRO_CONFIGS[0]])
+    print(f"{'micro_batch':>11s} {'images':>7s} {'epoch (s)':>10s} {'vs whole':>8s} {'peak RSS (MiB)':>15s}"
+          f" {'imports (MiB)':>14s}")
+    for c in MICRO_CONFIGS:
+        t = statistics.median(r["train_s"] for r in runs[c])
+        peak = statistics.median(r["peak_mib"] for r in runs[c])
+        floor = statistics.median(r["floor_mib"] for r in runs[c])
+        print(f"{c[0] or 'whole':>11} {c[1]:>7s} {t:10.2f} {t / base:8.2f} {peak:15.0f} {floor:14.0f}")
 
 
 def bench_train(repeats: int) -> None:
@@ -237,7 +286,7 @@ def bench_features(repeats: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--part", choices=("all", "kernels", "train", "features"), default="all")
+    ap.add_argument("--part", choices=("all", "kernels", "train", "features", "micro"), default="all")
     args = ap.parse_args()
     if args.part in ("all", "kernels"):
         bench_kernels(args.repeats)
@@ -245,6 +294,8 @@ def main() -> None:
         bench_train(args.repeats)
     if args.part in ("all", "features"):
         bench_features(args.repeats)
+    if args.part in ("all", "micro"):
+        bench_micro(args.repeats)
 
 
 if __name__ == "__main__":

@@ -83,6 +83,7 @@ import yaml
 log = logging.getLogger("scale_study")
 
 DEFAULT_SIDES = {4: 100.0, 10: 500.0, 20: 1000.0}  # streets → side of the square city, m
+LEAN_MICRO_BATCH = 8  # --memory lean: benchmarks/bench_cnn.py --part micro
 MODES_STUDIED = ("lidar", "lidar_icp", "scancontext", "oracle")
 CNN_MODES = ("lidar", "lidar_icp")  # the modes whose answers depend on the CNN (and so on its labels)
 BASELINE_MODES = ("scancontext", "oracle")
@@ -154,11 +155,10 @@ def stage_images(spec: dict) -> dict:
 def stage_train(spec: dict) -> dict:
     import numpy as np
 
-    from streetloc.cnn import TrainConfig, save_model, train_cnn
-    from streetloc.localize import MODES
+    from streetloc.cnn import save_model
     from streetloc.params import params_to_dict
     from streetloc.protocols import labels_for, protocol_frames
-    from streetloc.train import load_images, model_path, read_index
+    from streetloc.train import model_path, read_index, train_source
 
     p = _load(spec)
     tp = p.train.model_copy(update={"labels": spec["labels"]})
@@ -173,9 +173,9 @@ def stage_train(spec: dict) -> dict:
     labels = labels_for(db, tp.labels, tp.place_m)
     classes = sorted(set(labels))
     y = np.searchsorted(classes, labels)
-    source = MODES["lidar"].source
-    cfg = TrainConfig(tp.epochs, tp.batch_size, tp.learning_rate, tp.momentum, tp.seed, tp.threads)
-    model, curve = train_cnn(load_images(images / db_drive, db, source), y, len(classes), cfg)
+    source = spec["source"]  # the lidar mode's (localize.MODES), named by the caller: importing
+    # streetloc.localize here would load Open3D into the training process, 240 MB of its peak
+    model, curve = train_source(tp, images / db_drive, db, source, y, len(classes))
     meta = {"protocol": PROTOCOL, "source": source, "train": params_to_dict(tp), "n_train": len(db),
             "final_loss": curve[-1]["loss"]}
     save_model(model_path(models, PROTOCOL, source), model, classes, meta)
@@ -185,7 +185,7 @@ def stage_train(spec: dict) -> dict:
 
 
 def stage_localize(spec: dict) -> dict:
-    from streetloc.cnn import set_deterministic
+    from streetloc.cnn import return_freed_memory, set_deterministic
     from streetloc.io import atomic_write_text
     from streetloc.localize import localize_all, write_neighbours
     from streetloc.protocols import protocol_frames
@@ -196,6 +196,8 @@ def stage_localize(spec: dict) -> dict:
     work = Path(spec["work"])
     raw, images = work / "raw", work / "images"
     set_deterministic(tp.seed, tp.threads)
+    if lp.low_memory:
+        return_freed_memory()
     map_index, query_index = read_index(images, "map"), read_index(images, "query")
     db, db_drive, queries, q_drive = protocol_frames(PROTOCOL, map_index, query_index,
                                                      tp.split_train_fraction, tp.split_seed)
@@ -344,6 +346,9 @@ def size_params(base: dict, streets: int, side_m: float, args: argparse.Namespac
             drives.setdefault(drive, {})["spacing_m"] = float(args.spacing)
     if args.epochs is not None:
         d.setdefault("train", {})["epochs"] = args.epochs
+    if args.memory == "lean":  # README, city scale: the same CNN to float rounding, a smaller peak
+        d.setdefault("train", {}).update({"micro_batch": LEAN_MICRO_BATCH, "stream_images": True})
+        d.setdefault("localize", {})["low_memory"] = True
     if args.workers is not None:
         d.setdefault("sim", {})["workers"] = args.workers
         d.setdefault("images", {})["workers"] = args.workers
@@ -410,7 +415,8 @@ def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace
     labels = LABELS if args.labels == "both" else (args.labels,)
     trained = {}
     for label in labels:
-        trained[label], stages[f"train_{label}"] = run_stage("train", {**spec, "labels": label}, work)
+        train_spec = {**spec, "labels": label, "source": MODES["lidar"].source}
+        trained[label], stages[f"train_{label}"] = run_stage("train", train_spec, work)
     for label in labels:
         _, stages[f"localize_{label}"] = run_stage(
             "localize", {**spec, "labels": label, "index": index, "modes": list(CNN_MODES)}, work)
@@ -519,6 +525,8 @@ def canonical_command(args: argparse.Namespace) -> str:
         parts += ["--brute-max-rows", str(args.brute_max_rows)]
     if args.labels != "both":
         parts += ["--labels", args.labels]
+    if args.memory != "lean":
+        parts += ["--memory", args.memory]
     return " ".join(parts)
 
 
@@ -533,6 +541,9 @@ def main() -> None:
     ap.add_argument("--brute-max-rows", type=int, default=20000,
                     help="--index auto: brute force up to this many database rows, hnsw above")
     ap.add_argument("--labels", choices=("street", "place", "both"), default="both")
+    ap.add_argument("--memory", choices=("lean", "base"), default="lean",
+                    help="lean (default): train.micro_batch 8, train.stream_images and localize.low_memory "
+                         "on; base: those as the base params have them")
     ap.add_argument("--out", type=Path, default=Path("reports/scale"))
     ap.add_argument("--work", type=Path, default=None, help="work directory (default: a temporary one, "
                     "removed size by size; a given one is kept)")

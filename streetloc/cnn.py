@@ -27,9 +27,11 @@ from torch import nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from streetloc.exacttorch import torch
+from streetloc.imagestore import ImageStore, MemoryImages
+from streetloc.microbatch import micro_batch_step
 
 FEATURE_LAYERS = ("pool2", "fc")
-M_TRIM_THRESHOLD, M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD, M_MMAP_MAX = -1, -3, -4  # glibc's mallopt parameters (malloc.h)
 
 
 class LocalizationCNN(nn.Module):
@@ -66,6 +68,23 @@ class TrainConfig:
     momentum: float
     seed: int
     threads: int
+    micro_batch: int = 0  # > 0: each step this many images at a time (streetloc.microbatch)
+
+
+# Rows of the mean image computed at a time: the mean over the images is a reduction over
+# the outermost axis, whose additions per pixel depend on the image count only, so slabs of
+# rows give the whole array's bits (tests/test_imagestore.py) without its float32 copy.
+MEAN_SLAB_ROWS = 16
+
+
+def mean_image(images: ImageStore) -> torch.Tensor:
+    """The (3, 224, 224) float32 mean of the images in [0, 1] (Table I's zero-centre
+    normalisation), bit for bit ``images_to_tensor(all).mean(dim=0)``."""
+    out = torch.empty(3, 224, 224)
+    for start in range(0, 224, MEAN_SLAB_ROWS):
+        stop = min(start + MEAN_SLAB_ROWS, 224)
+        out[:, start:stop] = images_to_tensor(images.rows(start, stop)).mean(dim=0)
+    return out
 
 
 def keep_freed_memory() -> None:
@@ -78,6 +97,18 @@ def keep_freed_memory() -> None:
         libc = ctypes.CDLL("libc.so.6")
         libc.mallopt(M_MMAP_MAX, 0)  # no mmap'ed blocks: big tensors come from the heap too
         libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)  # and stay there when freed (up to 1 GiB spare)
+    except (OSError, AttributeError):
+        pass
+
+
+def return_freed_memory() -> None:
+    """The opposite choice, for ``train.micro_batch``, whose point is a small peak: every
+    block over 1 MiB is mapped on its own and returned when freed. glibc's default raises
+    that threshold to the largest block freed so far, and then tensors of a few tens of MB
+    come from the heap, whose freed holes stay in the process (measured: half of a
+    micro-batched step's peak RSS). glibc only; elsewhere a no-op."""
+    try:
+        ctypes.CDLL("libc.so.6").mallopt(M_MMAP_THRESHOLD, 1 << 20)
     except (OSError, AttributeError):
         pass
 
@@ -96,28 +127,35 @@ def set_deterministic(seed: int, threads: int) -> None:
     torch.utils.deterministic.fill_uninitialized_memory = False
 
 
-def train_cnn(images: np.ndarray, labels: np.ndarray, n_classes: int, cfg: TrainConfig
+def train_cnn(images: np.ndarray | ImageStore, labels: np.ndarray, n_classes: int, cfg: TrainConfig
               ) -> tuple[LocalizationCNN, list[dict]]:
-    """Train on (n, 224, 224, 3) uint8 images; returns the model and the per-iteration curve."""
+    """Train on (n, 224, 224, 3) uint8 images (an array or an :class:`ImageStore`, read a
+    mini-batch at a time); returns the model and the per-iteration curve."""
     set_deterministic(cfg.seed, cfg.threads)
-    keep_freed_memory()
-    x = images_to_tensor(images)
+    return_freed_memory() if cfg.micro_batch else keep_freed_memory()
+    store = MemoryImages(images) if isinstance(images, np.ndarray) else images
+    n = len(store)
     y = torch.from_numpy(labels.astype(np.int64))
     # Contiguous (N, C, H, W) memory: with the heap kept, ATen's im2col convolutions, batch
     # norms and pools step faster on it than on channels-last (benchmarks/bench_cnn.py).
-    model = LocalizationCNN(n_classes, x.mean(dim=0))
+    model = LocalizationCNN(n_classes, mean_image(store))
     opt = torch.optim.SGD(model.parameters(), lr=cfg.learning_rate, momentum=cfg.momentum)
     gen = torch.Generator().manual_seed(cfg.seed)
     curve, iteration = [], 0
     model.train()
     for epoch in range(cfg.epochs):
-        order = torch.randperm(len(x), generator=gen)
-        for start in range(0, len(x), cfg.batch_size):
+        order = torch.randperm(n, generator=gen)
+        for start in range(0, n, cfg.batch_size):
             idx = order[start:start + cfg.batch_size]
+            batch = store.take(idx.numpy())
             opt.zero_grad()
-            logits = model(x[idx])
-            loss = nn.functional.cross_entropy(logits, y[idx])
-            loss.backward()
+            if cfg.micro_batch:  # the float32 batch made a piece at a time as well
+                logits, loss = micro_batch_step(model, lambda piece, b=batch: images_to_tensor(b[piece]),
+                                                len(batch), y[idx], cfg.micro_batch)
+            else:
+                logits = model(images_to_tensor(batch))
+                loss = nn.functional.cross_entropy(logits, y[idx])
+                loss.backward()
             opt.step()
             iteration += 1
             acc = (logits.argmax(1) == y[idx]).float().mean().item()

@@ -6,13 +6,23 @@ import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from sklearn.neighbors import NearestNeighbors
 
 from streetloc.exacttorch import torch
 
+if TYPE_CHECKING:
+    from sklearn.neighbors import NearestNeighbors
+
 INDEX_KINDS = ("brute", "kdtree", "hnsw")
+# Rows of float64 features multiplied at once: up to DENSE_ROWS in one product (as the
+# pipeline's database always was), more in slabs of SLAB_ROWS, so that memory holds one
+# slab, not a city's database (10⁴ views × 6272 × 8 bytes = 0.5 GB; README, city scale).
+DENSE_ROWS, SLAB_ROWS = 4096, 1024
+# Queries searched at a time by the brute index (their rows' products do not depend on how
+# many come together at 128 projected dimensions: tests/test_knn_metrics.py).
+QUERY_ROWS = 256
 
 
 @dataclass(frozen=True)
@@ -47,12 +57,17 @@ class _BruteIndex:
         self.rows, self.sq = torch.tensor(rows), (rows * rows).sum(axis=1)
 
     def kneighbors(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = np.asarray(queries, dtype=np.float64)
-        cross = (torch.tensor(q) @ self.rows.T).numpy()
-        d2 = (q * q).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * cross
-        idx = np.argsort(d2, axis=1, kind="stable")[:, :self.k]
-        dist = np.sqrt(np.maximum(np.take_along_axis(d2, idx, axis=1), 0.0))
-        return dist.astype(np.float32), idx.astype(np.int64)
+        q_all = np.asarray(queries, dtype=np.float64)
+        dist_out = np.empty((len(q_all), self.k), np.float32)
+        idx_out = np.empty((len(q_all), self.k), np.int64)
+        for start in range(0, len(q_all), QUERY_ROWS):  # queries × rows distances, a block at a time
+            q = q_all[start:start + QUERY_ROWS]
+            cross = (torch.tensor(q) @ self.rows.T).numpy()
+            d2 = (q * q).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * cross
+            idx = np.argsort(d2, axis=1, kind="stable")[:, :self.k]
+            dist_out[start:start + len(q)] = np.sqrt(np.maximum(np.take_along_axis(d2, idx, axis=1), 0.0))
+            idx_out[start:start + len(q)] = idx
+        return dist_out, idx_out
 
 
 class _HnswIndex:
@@ -102,8 +117,62 @@ class Projection:
         return torch.tensor(self.components.astype(np.float64)).T
 
     def transform(self, x: np.ndarray) -> np.ndarray:
-        centred = torch.tensor(np.asarray(x, np.float64) - self.mean.astype(np.float64))
-        return (centred @ self._components_t).numpy().astype(np.float32)
+        x = np.asarray(x)
+        out = np.empty((len(x), self.components.shape[0]), np.float32)
+        mean = self.mean.astype(np.float64)
+        step = len(x) if len(x) <= DENSE_ROWS else SLAB_ROWS
+        for start in range(0, len(x), max(step, 1)):
+            centred = np.array(x[start:start + step], dtype=np.float64)  # a copy: centred in place
+            centred -= mean
+            out[start:start + len(centred)] = (torch.from_numpy(centred) @ self._components_t).numpy()
+            del centred
+        return out
+
+
+class _CentredSlabs:
+    """The rows minus their mean as float64: one tensor, made once, up to ``DENSE_ROWS``
+    rows; above, slabs of ``SLAB_ROWS`` made again for every product, each product's sum
+    over the rows taken slab by slab in order."""
+
+    def __init__(self, data: np.ndarray) -> None:
+        self.data, n = data, len(data)
+        self.step = n if n <= DENSE_ROWS else SLAB_ROWS
+        self.starts = list(range(0, n, max(self.step, 1)))
+        total = None
+        for start in self.starts:
+            part = np.asarray(data[start:start + self.step], np.float64).sum(axis=0)
+            total = part if total is None else total + part
+        self.mean = total / n  # one slab: x.mean(axis=0), bit for bit
+        self._kept = self._make(0) if len(self.starts) == 1 else None
+
+    def _make(self, start: int) -> torch.Tensor:
+        slab = np.array(self.data[start:start + self.step], dtype=np.float64)
+        slab -= self.mean
+        return torch.from_numpy(slab)
+
+    def _product(self, fn, concatenate: bool) -> torch.Tensor:
+        total, parts = None, []
+        for start in self.starts:
+            slab = self._kept if self._kept is not None else self._make(start)
+            part = fn(slice(start, start + self.step), slab)
+            del slab  # before the next slab is made: one in memory at a time
+            if concatenate:
+                parts.append(part)
+            else:
+                total = part if total is None else total + part
+        return torch.cat(parts) if concatenate else total
+
+    def times(self, m: torch.Tensor) -> torch.Tensor:
+        """A @ m, A the centred rows."""
+        return self._product(lambda rows, slab: slab @ m, concatenate=True)
+
+    def transposed_times(self, m: torch.Tensor) -> torch.Tensor:
+        """Aᵀ @ m."""
+        return self._product(lambda rows, slab: slab.T @ m[rows], concatenate=False)
+
+    def times_transposed(self, q: torch.Tensor) -> torch.Tensor:
+        """qᵀ @ A."""
+        return self._product(lambda rows, slab: q[rows].T @ slab, concatenate=False)
 
 
 def fit_projection(data: np.ndarray, dims: int, seed: int, power_iterations: int = 7,
@@ -113,16 +182,17 @@ def fit_projection(data: np.ndarray, dims: int, seed: int, power_iterations: int
     ``PCA(svd_solver="randomized")`` with its defaults of 10 oversamples and 7 power
     iterations). Done here in float64 torch (MKL pinned, ``streetloc.exacttorch``)
     rather than by scikit-learn, whose products go to numpy's CPU-dependent OpenBLAS.
-    Signs as scikit-learn's ``svd_flip``: each component's largest entry is positive."""
-    x = np.asarray(data, dtype=np.float64)
-    mean = x.mean(axis=0)
-    a = torch.tensor(x - mean)
-    omega = np.random.default_rng(seed).standard_normal((x.shape[1], dims + oversamples))
-    q, _ = torch.linalg.qr(a @ torch.tensor(omega))
+    Signs as scikit-learn's ``svd_flip``: each component's largest entry is positive.
+    Over more than ``DENSE_ROWS`` rows the products run slab by slab (memory: one float64
+    slab, not all rows), their sums over the rows in slab order."""
+    a = _CentredSlabs(np.asarray(data))
+    mean = a.mean
+    omega = np.random.default_rng(seed).standard_normal((data.shape[1], dims + oversamples))
+    q, _ = torch.linalg.qr(a.times(torch.tensor(omega)))
     for _ in range(power_iterations):
-        q, _ = torch.linalg.qr(a.T @ q)
-        q, _ = torch.linalg.qr(a @ q)
-    _, _, vt = torch.linalg.svd(q.T @ a, full_matrices=False)
+        q, _ = torch.linalg.qr(a.transposed_times(q))
+        q, _ = torch.linalg.qr(a.times(q))
+    _, _, vt = torch.linalg.svd(a.times_transposed(q), full_matrices=False)
     components = vt[:dims].numpy()
     rows = np.arange(dims)
     signs = np.sign(components[rows, np.abs(components).argmax(axis=1)])
@@ -166,6 +236,8 @@ def index_over(data: np.ndarray, projection: Projection | None, k: int, spec: In
         return FeatureIndex(projection, _HnswIndex(data, k, spec), data, k)
     if spec.kind == "brute":
         return FeatureIndex(projection, _BruteIndex(data, k), data, k)
+    from sklearn.neighbors import NearestNeighbors  # here: 90 MB of imports the other kinds do without
+
     nn = NearestNeighbors(n_neighbors=k, algorithm="kd_tree", metric="euclidean")
     return FeatureIndex(projection, nn.fit(data), data, k)
 

@@ -35,7 +35,13 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from streetloc.cnn import extract_features, inference_network, load_model, set_deterministic
+from streetloc.cnn import (
+    extract_features,
+    inference_network,
+    load_model,
+    return_freed_memory,
+    set_deterministic,
+)
 from streetloc.depth25d import CameraModel, depth_to_points
 from streetloc.dror import dror_keep_mask
 from streetloc.images import KIND_SENSOR, lidar_height_m
@@ -181,14 +187,35 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
     """The K-NN index over the mode's database views, block after block (``database_blocks``)."""
     if mode.kind == "oracle":  # nearest by true position
         return build_index(db[["x", "y"]].to_numpy(), p.k, 0)  # exact: it is the floor
-    feats = []
-    for kind, turned in database_blocks(mode, p):
-        imgs = load_images(db_images, db, kind)
-        if turned and mode.database_back == "rot180":  # the 360° scan seen from the other heading
-            imgs = np.ascontiguousarray(imgs[:, ::-1, ::-1])
-        feats.append(embed(imgs, kind))
+    blocks = database_blocks(mode, p)
+    feats = None
+    for b, (kind, turned) in enumerate(blocks):
+        flip = turned and mode.database_back == "rot180"  # the 360° scan seen from the other heading
+        block = embed_images(embed, db_images, db, kind, p.batch_size, flip)
+        if feats is None:
+            feats = np.empty((len(blocks) * len(db), block.shape[1]), np.float32)
+        feats[b * len(db):(b + 1) * len(db)] = block
     # The track stage reads each query's track_neighbours nearest views, the vote its k.
-    return build_index(np.concatenate(feats), max(p.k, p.track_neighbours), p.pca_dims, spec=index_spec(p))
+    return build_index(feats, max(p.k, p.track_neighbours), p.pca_dims, spec=index_spec(p))
+
+
+# Images read and embedded at a time (memory: a city's drive is thousands of images).
+EMBED_IMAGES = 256
+
+
+def embed_images(embed, drive_dir: Path, rows: pd.DataFrame, kind: str, batch_size: int,
+                 flip: bool = False) -> np.ndarray:
+    """The feature rows of the rows' images of ``kind``, read a few hundred at a time; in
+    whole multiples of the features' ``batch_size``, so the batches, and the bits, are those
+    of one call over all images. ``flip``: each image turned by 180°."""
+    chunk = batch_size * max(1, EMBED_IMAGES // batch_size)
+    parts = []
+    for start in range(0, max(len(rows), 1), chunk):
+        imgs = load_images(drive_dir, rows.iloc[start:start + chunk], kind)
+        if flip:
+            imgs = np.ascontiguousarray(imgs[:, ::-1, ::-1])
+        parts.append(embed(imgs, kind))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def result_table(queries: pd.DataFrame, classes: np.ndarray, pred_street: np.ndarray, pred_xy: np.ndarray,
@@ -253,7 +280,7 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
         raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
     db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, turned_blocks)
     q_feats = (queries[["x", "y"]].to_numpy() if mode.kind == "oracle"
-               else embed(load_images(q_images, queries, mode.query), mode.query))
+               else embed_images(embed, q_images, queries, mode.query, p.batch_size))
     dist_all, idx_all = query_index(index, q_feats)
     dist, idx = dist_all[:, :p.k], idx_all[:, :p.k]
     classes = np.unique(db["street"].to_numpy())
@@ -500,6 +527,8 @@ def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images
     under ``index_dir`` (read again by the robustness stages) and its modes' nearest views
     under ``neighbours_dir`` (read by the track stage)."""
     set_deterministic(tp.seed, tp.threads)
+    if p.low_memory:
+        return_freed_memory()
     map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
     for drive in ("map", "query"):
         path = raw_dir / drive / "poses.csv"

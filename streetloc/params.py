@@ -248,6 +248,13 @@ class TrainParams(_Section):
     threads: int = Field(2, ge=1, le=64)
     split_train_fraction: float = Field(0.7, ge=0.05, le=0.95)
     split_seed: Seed = 0
+    # Memory (README, city scale): > 0 runs each training step's convolution blocks this many
+    # images at a time, batch norm still over the whole mini-batch (streetloc/microbatch.py:
+    # the same step to float rounding, slower); 0 the whole mini-batch at once.
+    micro_batch: int = Field(0, ge=0, le=4096)
+    # Read the training images a mini-batch at a time from a scratch file instead of holding
+    # the drive's images in memory (same bits).
+    stream_images: bool = False
 
 
 class LocalizeParams(_Section):
@@ -266,6 +273,9 @@ class LocalizeParams(_Section):
     hnsw_m: int = Field(32, ge=4, le=128)
     hnsw_ef_construction: int = Field(80, ge=8, le=1024)
     hnsw_ef_search: int = Field(64, ge=1, le=4096)
+    # Memory (README, city scale): true returns freed memory to the system at once, for a
+    # smaller peak (a city's features; slower feature extraction); false keeps glibc's default.
+    low_memory: bool = False
     # Nearest database views (and distances) kept per query for the track stage. 1: the
     # filter's observation is "this view", the best measured (README, track).
     track_neighbours: int = Field(1, ge=1, le=10000)

@@ -4,18 +4,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
-import open3d as o3d
 
 from streetloc import exactmath
 
-# One worker thread for Open3D, set when this module is imported, before the stages that
-# register clouds run any: Open3D reduces over a thread pool of its own (one thread per core,
-# whatever OMP_NUM_THREADS says), so the order of its sums, and the result's last bits,
-# changed from call to call (measured on the smoke config's small depth clouds: the same ICP
-# on the same clouds gave 8 different transforms in 12 calls; with one thread, one).
-o3d.utility.set_max_threads(1)
+
+@cache
+def _open3d():
+    """Open3D, imported when a cloud is first registered (it is 150 MB of a process's memory,
+    which the stages that import this module but register nothing need not carry), with one
+    worker thread, set before any registration runs: Open3D reduces over a thread pool of
+    its own (one thread per core, whatever OMP_NUM_THREADS says), so the order of its sums,
+    and the result's last bits, changed from call to call (measured on the smoke config's
+    small depth clouds: the same ICP on the same clouds gave 8 different transforms in 12
+    calls; with one thread, one)."""
+    import open3d as o3d
+
+    o3d.utility.set_max_threads(1)
+    return o3d
 
 
 @dataclass(frozen=True)
@@ -71,6 +79,7 @@ def yaw_matrix(yaw: float) -> np.ndarray:
 def icp_target(map_points: np.ndarray, spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, np.ndarray]:
     """A map scan as ICP's target: its voxel-downsampled points and their normals, as float32
     (how they are stored: the map's targets are made once and read by every query drive)."""
+    o3d = _open3d()
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(map_points, dtype=np.float64)))
     pcd = pcd.voxel_down_sample(spec.voxel_m)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spec.normal_radius_m, max_nn=30))
@@ -84,6 +93,7 @@ def icp_relative_pose(query_points: np.ndarray, target: tuple[np.ndarray, np.nda
     ``init``, against the map scan's :func:`icp_target`; and the fitness (fraction of query
     points with a correspondence, in the first pass). Point-to-plane reads the target's
     normals only."""
+    o3d = _open3d()
     source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(query_points, dtype=np.float64)))
     source = source.voxel_down_sample(spec.voxel_m)
     target_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target[0].astype(np.float64)))

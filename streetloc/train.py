@@ -17,6 +17,8 @@ cores); on a Dask cluster, as many at once as its workers allow, with the same b
 from __future__ import annotations
 
 import logging
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +26,9 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from streetloc.cnn import TrainConfig, save_model, train_cnn
+from streetloc.cnn import LocalizationCNN, TrainConfig, save_model, train_cnn
 from streetloc.executor import open_executor
+from streetloc.imagestore import ScratchFileImages
 from streetloc.io import InputError, atomic_dir, atomic_write_text
 from streetloc.params import ExecutorParams, TrainParams, params_to_dict
 from streetloc.protocols import PROTOCOLS, labels_for, protocol_frames
@@ -41,17 +44,35 @@ def read_index(images_dir: Path, drive: str) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
-def load_images(drive_dir: Path, rows: pd.DataFrame, kind: str) -> np.ndarray:
-    """(n, 224, 224, 3) uint8 images of ``kind`` for the rows' frames, in row order, from a
-    drive's image folder (``data/images/<drive>``)."""
-    out = np.empty((len(rows), 224, 224, 3), np.uint8)
-    for i, frame in enumerate(rows["frame"].astype(int)):
+def iter_images(drive_dir: Path, rows: pd.DataFrame, kind: str) -> Iterator[np.ndarray]:
+    """The 224×224×3 uint8 RGB images of ``kind`` for the rows' frames, in row order, from a
+    drive's image folder (``data/images/<drive>``), read one at a time."""
+    for frame in rows["frame"].astype(int):
         path = drive_dir / kind / f"{frame:06d}.png"
         img = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if img is None or img.shape != (224, 224, 3):
             raise InputError(f"{path}: missing or not a 224×224 RGB image")
-        out[i] = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        yield cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def load_images(drive_dir: Path, rows: pd.DataFrame, kind: str) -> np.ndarray:
+    """(n, 224, 224, 3) uint8: :func:`iter_images` as one array."""
+    out = np.empty((len(rows), 224, 224, 3), np.uint8)
+    for i, img in enumerate(iter_images(drive_dir, rows, kind)):
+        out[i] = img
     return out
+
+
+def train_source(p: TrainParams, drive_dir: Path, rows: pd.DataFrame, kind: str, labels: np.ndarray,
+                 n_classes: int) -> tuple[LocalizationCNN, list[dict]]:
+    """One CNN on the rows' images of ``kind``: held in memory, or with
+    ``train.stream_images`` copied to a scratch file and read a mini-batch at a time."""
+    cfg = TrainConfig(p.epochs, p.batch_size, p.learning_rate, p.momentum, p.seed, p.threads, p.micro_batch)
+    if not p.stream_images:
+        return train_cnn(load_images(drive_dir, rows, kind), labels, n_classes, cfg)
+    with tempfile.TemporaryDirectory(prefix="streetloc_train_") as tmp:
+        store = ScratchFileImages.write(Path(tmp) / "images.u8", iter_images(drive_dir, rows, kind))
+        return train_cnn(store, labels, n_classes, cfg)
 
 
 def model_path(models_dir: Path, protocol: str, source: str) -> Path:
@@ -75,9 +96,7 @@ class _TrainTask:
 
 def _train_task(task: _TrainTask) -> str:
     p = task.params
-    cfg = TrainConfig(p.epochs, p.batch_size, p.learning_rate, p.momentum, p.seed, p.threads)
-    images = load_images(task.drive_dir, task.db, task.source)
-    model, curve = train_cnn(images, task.y, len(task.classes), cfg)
+    model, curve = train_source(p, task.drive_dir, task.db, task.source, task.y, len(task.classes))
     meta = {"protocol": task.protocol, "source": task.source, "train": params_to_dict(p),
             "n_train": len(task.db), "final_loss": curve[-1]["loss"]}
     save_model(model_path(task.models_dir, task.protocol, task.source), model, task.classes, meta)

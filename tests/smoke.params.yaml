@@ -145,6 +145,8 @@ train:                        # the Table I CNN (paper II-K)
   threads: 2                  # fixed torch thread count (determinism)
   split_train_fraction: 0.7   # the random70 protocol: the paper's 70/30 split of the map drive
   split_seed: 0
+  micro_batch: 0              # > 0: training steps this many images at a time (memory; README city scale)
+  stream_images: false        # true: training images read per mini-batch from a scratch file
 
 localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
@@ -157,6 +159,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_m: 32
   hnsw_ef_construction: 80
   hnsw_ef_search: 64
+  low_memory: false           # true: freed memory back to the system at once (peak RSS; README city scale)
   track_neighbours: 100       # nearest views kept per query for the track stage
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)

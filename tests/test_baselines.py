@@ -127,8 +127,8 @@ def test_an_implausible_registration_is_rejected():
 
 def test_icp_runs_on_one_open3d_thread():
     """Open3D's own thread pool reorders its sums (measured on the smoke config's depth clouds:
-    8 different transforms from 12 identical calls); importing streetloc.refine pins it to one
-    thread, and repeated registrations then give the same bits."""
+    8 different transforms from 12 identical calls); streetloc.refine pins it to one thread
+    before its first registration, and repeated registrations then give the same bits."""
     import hashlib
 
     import numpy as np
@@ -136,11 +136,11 @@ def test_icp_runs_on_one_open3d_thread():
 
     from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix
 
-    assert o3d.utility.get_max_threads() == 1
     rng = np.random.default_rng(3)
     wall = np.column_stack([rng.uniform(0, 20, 400), np.full(400, 4.0), rng.uniform(0, 5, 400)])
     scene = np.concatenate([wall, rng.uniform([6, -2, 0], [8, 0, 2], (200, 3))])
     target = icp_target(scene)
+    assert o3d.utility.get_max_threads() == 1
     runs = {hashlib.md5(icp_relative_pose(scene[::3] + [0.3, -0.2, 0.0], target, yaw_matrix(0.05))[0]
                         .tobytes()).hexdigest() for _ in range(10)}
     assert len(runs) == 1
