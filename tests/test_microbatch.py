@@ -165,3 +165,25 @@ def test_micro_batch_weights_are_the_same_bits_on_emulated_cpus(batch, tmp_path)
                              env=env, capture_output=True, text=True, check=True, cwd=ROOT)
         digests[name] = out.stdout.strip().splitlines()[-1]
     assert len(set(digests.values())) == 1, digests
+
+
+def test_train_source_streams_the_same_cnn(batch, tmp_path):
+    """``train.stream_images`` (the scratch file written from the PNGs) trains the CNN that
+    the images held in memory train, bit for bit."""
+    import cv2
+    import pandas as pd
+
+    from streetloc.params import TrainParams
+    from streetloc.train import train_source
+
+    images, labels = batch
+    (tmp_path / "lidar25d").mkdir()
+    for i, img in enumerate(images):
+        cv2.imwrite(str(tmp_path / "lidar25d" / f"{i:06d}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    rows = pd.DataFrame({"frame": np.arange(len(images))})
+    base = TrainParams(epochs=1, batch_size=4, threads=1)
+    held, _ = train_source(base, tmp_path, rows, "lidar25d", labels, 3)
+    streamed, _ = train_source(base.model_copy(update={"stream_images": True}), tmp_path, rows, "lidar25d",
+                               labels, 3)
+    for a, b in zip(held.state_dict().values(), streamed.state_dict().values()):
+        assert torch.equal(a, b)
