@@ -7,7 +7,10 @@ padding 1; 3 batch norm; 4 ReLU; 5 max-pool 4×4 stride 4 (→ 56×56×16); 6 co
 (→ 14×14×32 = 6272); 10 fully connected n_classes × 6272; 11 softmax; 12 class
 output (cross-entropy on the logits, which applies the softmax). Trained with
 SGD with momentum, deterministically on the CPU, with kernels whose results do not
-depend on which x86-64 CPU runs them (``streetloc.exacttorch``).
+depend on which x86-64 CPU runs them (``streetloc.exacttorch``); with ``micro_batch`` a
+step runs a few images at a time, batch norm over the whole mini-batch
+(``streetloc.microbatch``), and the images may come from a scratch file
+(``streetloc.imagestore``), for memory.
 
 Features (:func:`extract_features`) come from the evaluation-mode layers with the batch norms
 folded in, either densely (torch convolutions) or, for LiDAR 2.5D images whose pixels are
@@ -73,7 +76,7 @@ class TrainConfig:
 
 # Rows of the mean image computed at a time: the mean over the images is a reduction over
 # the outermost axis, whose additions per pixel depend on the image count only, so slabs of
-# rows give the whole array's bits (tests/test_imagestore.py) without its float32 copy.
+# rows give the whole array's bits (tests/test_microbatch.py) without its float32 copy.
 MEAN_SLAB_ROWS = 16
 
 
@@ -132,7 +135,10 @@ def train_cnn(images: np.ndarray | ImageStore, labels: np.ndarray, n_classes: in
     """Train on (n, 224, 224, 3) uint8 images (an array or an :class:`ImageStore`, read a
     mini-batch at a time); returns the model and the per-iteration curve."""
     set_deterministic(cfg.seed, cfg.threads)
-    return_freed_memory() if cfg.micro_batch else keep_freed_memory()
+    if cfg.micro_batch:
+        return_freed_memory()
+    else:
+        keep_freed_memory()
     store = MemoryImages(images) if isinstance(images, np.ndarray) else images
     n = len(store)
     y = torch.from_numpy(labels.astype(np.int64))

@@ -21,7 +21,7 @@ INDEX_KINDS = ("brute", "kdtree", "hnsw")
 # slab, not a city's database (10⁴ views × 6272 × 8 bytes = 0.5 GB; README, city scale).
 DENSE_ROWS, SLAB_ROWS = 4096, 1024
 # Queries searched at a time by the brute index (their rows' products do not depend on how
-# many come together at 128 projected dimensions: tests/test_knn_metrics.py).
+# many come together at 128 projected dimensions: tests/test_memory.py).
 QUERY_ROWS = 256
 
 
