@@ -54,7 +54,11 @@ regenerate the committed results:
     python benchmarks/scale_study.py --sizes 4,10,20 --spacing 2 --out reports/scale   # 1 km² as well
 
 (``--spacing 2``: a frame every 2 m on both drives, a quarter of the pipeline's, so that the
-0.25 km² city runs in about 20 minutes on two cores; without it, about four times that.)
+0.25 km² city runs in about 25 minutes on two cores; without it, about four times that.)
+
+Memory (``--memory``): ``lean`` (default) sets ``train.micro_batch`` 8, ``train.stream_images``
+and ``localize.low_memory`` (README, city scale: the same CNN to float rounding, every stage
+within 1 GiB at 0.25 km²); ``base`` runs the base params' values.
 
 A quick check of the script itself, on the smoke configuration (a few minutes):
 
