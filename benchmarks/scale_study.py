@@ -189,7 +189,7 @@ def stage_train(spec: dict) -> dict:
 
 
 def stage_localize(spec: dict) -> dict:
-    from streetloc.cnn import return_freed_memory, set_deterministic
+    from streetloc.cnn import set_deterministic
     from streetloc.io import atomic_write_text
     from streetloc.localize import localize_all, write_neighbours
     from streetloc.protocols import protocol_frames
@@ -200,8 +200,6 @@ def stage_localize(spec: dict) -> dict:
     work = Path(spec["work"])
     raw, images = work / "raw", work / "images"
     set_deterministic(tp.seed, tp.threads)
-    if lp.low_memory:
-        return_freed_memory()
     map_index, query_index = read_index(images, "map"), read_index(images, "query")
     db, db_drive, queries, q_drive = protocol_frames(PROTOCOL, map_index, query_index,
                                                      tp.split_train_fraction, tp.split_seed)

@@ -20,6 +20,11 @@ INDEX_KINDS = ("brute", "kdtree", "hnsw")
 # pipeline's database always was), more in slabs of SLAB_ROWS, so that memory holds one
 # slab, not a city's database (10⁴ views × 6272 × 8 bytes = 0.5 GB; README, city scale).
 DENSE_ROWS, SLAB_ROWS = 4096, 1024
+
+
+def _rows_per_product(n: int) -> int:
+    """Rows multiplied at once when ``n`` rows are: all of them, or slabs above DENSE_ROWS."""
+    return max(n, 1) if n <= DENSE_ROWS else SLAB_ROWS
 # Queries searched at a time by the brute index (their rows' products do not depend on how
 # many come together at 128 projected dimensions: tests/test_memory.py).
 QUERY_ROWS = 256
@@ -120,8 +125,8 @@ class Projection:
         x = np.asarray(x)
         out = np.empty((len(x), self.components.shape[0]), np.float32)
         mean = self.mean.astype(np.float64)
-        step = len(x) if len(x) <= DENSE_ROWS else SLAB_ROWS
-        for start in range(0, len(x), max(step, 1)):
+        step = _rows_per_product(len(x))
+        for start in range(0, len(x), step):
             centred = np.array(x[start:start + step], dtype=np.float64)  # a copy: centred in place
             centred -= mean
             out[start:start + len(centred)] = (torch.from_numpy(centred) @ self._components_t).numpy()
@@ -136,8 +141,8 @@ class _CentredSlabs:
 
     def __init__(self, data: np.ndarray) -> None:
         self.data, n = data, len(data)
-        self.step = n if n <= DENSE_ROWS else SLAB_ROWS
-        self.starts = list(range(0, n, max(self.step, 1)))
+        self.step = _rows_per_product(n)
+        self.starts = list(range(0, n, self.step))
         total = None
         for start in self.starts:
             part = np.asarray(data[start:start + self.step], np.float64).sum(axis=0)

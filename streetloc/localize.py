@@ -479,7 +479,10 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
     the ``localize`` stage did). An ICP mode refines another mode's answers, so it needs
     that mode too. With ``neighbours`` (a dict) each of :data:`DISTANCE_MODES` asked for
     leaves there its (views, distances) of every query (:func:`neighbour_views`).
+    ``p.low_memory`` returns the process's freed memory to the system from here on.
     """
+    if p.low_memory:
+        return_freed_memory()
     for name in modes:
         needed = MODES[name].refines
         if needed is not None and needed not in modes:
@@ -527,8 +530,6 @@ def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images
     under ``index_dir`` (read again by the robustness stages) and its modes' nearest views
     under ``neighbours_dir`` (read by the track stage)."""
     set_deterministic(tp.seed, tp.threads)
-    if p.low_memory:
-        return_freed_memory()
     map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
     for drive in ("map", "query"):
         path = raw_dir / drive / "poses.csv"

@@ -51,7 +51,8 @@ def test_slabbed_projection_is_the_dense_one_to_rounding(monkeypatch):
     np.testing.assert_allclose(slabbed.mean, dense.mean, rtol=1e-6)
     # Leading components (well separated singular values) agree to rounding, signs included.
     np.testing.assert_allclose(slabbed.components[:4], dense.components[:4], atol=1e-4)
-    np.testing.assert_allclose(slabbed.transform(data)[:, :4], projected[:, :4], atol=1e-3 * np.abs(projected).max())
+    atol = 1e-3 * np.abs(projected).max()
+    np.testing.assert_allclose(slabbed.transform(data)[:, :4], projected[:, :4], atol=atol)
 
 
 def test_brute_search_in_blocks_gives_the_same_bits(monkeypatch):
