@@ -25,7 +25,7 @@ import torch  # noqa: E402
 from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
 from streetloc.io import read_pcd  # noqa: E402
 from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
-from streetloc.localize import MODES, PIXELS_SIZE, SPARSE_KINDS, database_blocks  # noqa: E402
+from streetloc.localize import MODES, PIXELS_SIZE, database_blocks, is_sparse_kind  # noqa: E402
 from streetloc.params import load_params  # noqa: E402
 from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix  # noqa: E402
 from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
@@ -103,7 +103,7 @@ def main() -> None:
                                      for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
             else:
                 model, _, _ = load_model(model_path(models_dir, "drives", mode.source))
-                sparse = mode.query in SPARSE_KINDS  # as localize embeds the queries
+                sparse = is_sparse_kind(mode.query)  # as localize embeds the queries
                 net = inference_network(model, sparse_input=sparse)
 
                 def embed(imgs, model=model, net=net, sparse=sparse):
@@ -111,7 +111,7 @@ def main() -> None:
                                             sparse_input=sparse)
             db_feats = embed(db_imgs)
             # As many rows as the mode's database (turned and thinned views included).
-            db_feats = np.concatenate([db_feats] * len(database_blocks(mode, p.localize)))
+            db_feats = np.concatenate([db_feats] * len(database_blocks(mode, p.localize, db.columns)))
             reps = len(db_feats) // len(db)
             streets = np.tile(db["street"].to_numpy(), reps)
             xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))

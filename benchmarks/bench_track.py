@@ -89,7 +89,7 @@ def main() -> None:
     index = load_index(Path("data/features/drives_depth25d.npz"),
                        IndexSpec(p.localize.index, p.localize.hnsw_m, p.localize.hnsw_ef_construction,
                                  p.localize.hnsw_ef_search))
-    turned_blocks = [t for _, t in database_blocks(mode, p.localize)]
+    turned_blocks = [b.turned for b in database_blocks(mode, p.localize, db.columns)]
     step = max(1, len(queries) // args.queries)
     rows = list(range(1, len(queries), step))[: args.queries]
     parts = {"depth image → beam-sampled 2.5D": [], "CNN features (sparse)": [], "K-NN": [],

@@ -121,7 +121,7 @@ def _drive_kinds(p) -> tuple[tuple[str, ...], tuple[str, ...]]:
         mode = MODES[name]
         if mode.kind != "cnn":
             continue
-        map_kinds |= {mode.source} | {kind for kind, _ in database_blocks(mode, p.localize)}
+        map_kinds |= {mode.source} | {b.kind for b in database_blocks(mode, p.localize)}
         query_kinds.add(mode.query)
     return tuple(k for k in KINDS if k in map_kinds), tuple(k for k in KINDS if k in query_kinds)
 

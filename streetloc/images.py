@@ -7,6 +7,9 @@ attenuated two-way still reaches the detection threshold; the map's views as the
 would see them in fog), ``lidar25d_fov/`` (the scan cut
 to the camera's view and depth range),
 ``lidar25d_fov_back/`` (the same for a camera facing backwards, in its own frame),
+on the map drive also ``lidar25d_fov_yaw<δ>/`` and ``lidar25d_fov_back_yaw<δ>/`` for each
+``images.fov_yaw_offsets_deg`` δ (the two wedges with the camera turned by δ, left positive:
+the camera-only database's views of a place at other headings),
 ``fusion/`` (IHS RGB-D fusion), ``depth25d/`` (the depth image as a 2.5D
 image, sampled as ``images.depth_sampling`` says: at the LiDAR's beams × azimuth steps,
 like a scan, or dense), ``depth25d_dense/`` (all of the depth image, whatever the
@@ -22,6 +25,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -59,6 +63,8 @@ KIND_SENSOR = {"lidar25d": "lidar", "lidar25d_thinned": "lidar", "lidar25d_fov":
                "lidar25d_fov_back": "lidar", "fusion": "camera", "depth25d": "camera",
                "depth25d_dense": "camera"}
 DRIVES = ("map", "query")
+FOV_KINDS = ("lidar25d_fov", "lidar25d_fov_back")  # the camera-view wedges, which also come turned
+_TURNED_VIEW = re.compile(r"(\w+?)_yaw([+-]\d+(?:\.\d+)?)")
 POSE_COLUMNS = ("frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition")
 
 
@@ -82,6 +88,44 @@ class ImageSpecs:
     depth_sampling: str
     beam_tolerance_deg: float
     lidar_max_range_m: float
+
+
+def turned_view_kind(kind: str, yaw_deg: float) -> str:
+    """The image kind of the camera-view wedge ``kind`` with the camera turned by ``yaw_deg``
+    (left positive), e.g. ``lidar25d_fov_yaw+2.5``."""
+    if kind not in FOV_KINDS:
+        raise ValueError(f"only the camera-view wedges {FOV_KINDS} come turned, not {kind!r}")
+    return f"{kind}_yaw{yaw_deg:+g}"
+
+
+def split_turned_view(kind: str) -> tuple[str, float]:
+    """(the wedge's kind, the camera's yaw in degrees) of an image kind; 0 for an unturned one."""
+    turned = _TURNED_VIEW.fullmatch(kind)
+    if turned and turned[1] in FOV_KINDS:
+        return turned[1], float(turned[2])
+    return kind, 0.0
+
+
+def kind_sensor(kind: str) -> str:
+    """The sensor an image kind is made from: ``lidar`` or ``camera``."""
+    return KIND_SENSOR[split_turned_view(kind)[0]]
+
+
+def drive_kinds(drive: str, p: ImagesParams) -> tuple[str, ...]:
+    """The image kinds the stage makes for a drive: every kind, and on the map drive (the
+    database) the turned wedges of ``images.fov_yaw_offsets_deg`` too."""
+    if drive != "map":
+        return KINDS
+    return KINDS + tuple(turned_view_kind(k, d) for k in FOV_KINDS for d in p.fov_yaw_offsets_deg)
+
+
+def turn_about_z(points: np.ndarray, yaw_deg: float) -> np.ndarray:
+    """Points (m, 3) of a sensor frame in the frame turned by ``yaw_deg`` about z (left
+    positive): what the sensor would record of the same returns turned by that much."""
+    rad = np.radians(np.array([yaw_deg], np.float64))
+    c, s = float(exactmath.cos(rad)[0]), float(exactmath.sin(rad)[0])
+    # exactmath.rotate(p, R) = p @ Rᵀ: R = Rz(−yaw), the inverse of the sensor's turn.
+    return exactmath.rotate(points, np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]))
 
 
 def lidar_height_m(sensors: dict) -> float:
@@ -184,21 +228,26 @@ def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.
         return thin_like_fog(points, intensity, s.thinned_mor_m, s.detection_threshold,
                              s.intensity_saturation_m)
 
+    def wedge(kind: str) -> np.ndarray:  # a camera-view wedge, turned by the kind's yaw
+        base, yaw_deg = split_turned_view(kind)
+        pts = points * np.array([-1.0, -1.0, 1.0]) if base == "lidar25d_fov_back" else points
+        return lidar_image(lidar_in_camera_view(turn_about_z(pts, yaw_deg) if yaw_deg else pts, s.camera),
+                           view)
+
     makers = {
         "lidar25d": lambda: lidar_image(points, s.raster),
         "lidar25d_thinned": lambda: lidar_image(thinned(), s.raster) if s.thinned_mor_m > 0 else blank,
-        "lidar25d_fov": lambda: lidar_image(lidar_in_camera_view(points, s.camera), view),
+        "lidar25d_fov": lambda: wedge("lidar25d_fov"),
         # What a camera facing backwards would see, in its own frame: the database
         # view for a query that drives the street the other way.
-        "lidar25d_fov_back": lambda: lidar_image(
-            lidar_in_camera_view(points * np.array([-1.0, -1.0, 1.0]), s.camera), view),
+        "lidar25d_fov_back": lambda: wedge("lidar25d_fov_back"),
         "fusion": lambda: fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m,
                                     depth_max_m=s.camera.depth_max_m, mode=s.fusion_mode,
                                     weight=s.fusion_weight, size_px=s.raster.size_px),
         "depth25d": depth_image,
         "depth25d_dense": dense_depth_image,
     }
-    return {kind: makers[kind]() for kind in kinds}
+    return {kind: makers[kind]() if kind in makers else wedge(kind) for kind in kinds}
 
 
 def load_frame(raw_drive: Path, frame: int, sensors: tuple[str, ...] = ("lidar", "camera")
@@ -218,7 +267,7 @@ def load_frame(raw_drive: Path, frame: int, sensors: tuple[str, ...] = ("lidar",
 
 
 def _process(frame: int, raw_drive: Path, out_drive: Path, specs: ImageSpecs, kinds: tuple[str, ...]) -> dict:
-    sensors = tuple(sorted({KIND_SENSOR[k] for k in kinds}))
+    sensors = tuple(sorted({kind_sensor(k) for k in kinds}))
     points, rgb, depth, intensity = load_frame(raw_drive, frame, sensors)
     images = frame_images(points, rgb, depth, specs, kinds, intensity)
     name = f"{frame:06d}.png"
@@ -270,7 +319,7 @@ def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams, kinds: 
 
 def make_images(raw_dir: Path, out_dir: Path, p: ImagesParams, executor: Executor | None = None
                 ) -> dict[str, pd.DataFrame]:
-    return {d: make_drive_images(raw_dir / d, out_dir / d, p, executor=executor) for d in DRIVES}
+    return {d: make_drive_images(raw_dir / d, out_dir / d, p, drive_kinds(d, p), executor) for d in DRIVES}
 
 
 def run_images_stage(p: ImagesParams, raw_dir: Path, out_dir: Path, reports_dir: Path,

@@ -20,7 +20,11 @@ opposite direction finds its place; the match then also says the robot
 faces the other way. With ``thinned_views`` the ``lidar`` database also holds
 each map view thinned as fog thins a scan (``images.thinned_mor_m``): in fog the
 far returns are lost, and a clear view of the right place then looks less like
-the query than a thinned one does.
+the query than a thinned one does. For ``depth25d`` (and ``depth25d_dense``) the
+database also holds the map's wedges with the camera turned by each yaw the images stage
+cut them at (``images.fov_yaw_offsets_deg``, both facings): a camera's narrow view of a
+place changes with the robot's heading there, which a 360° scan does not; the match's
+yaw then includes the turn.
 """
 
 from __future__ import annotations
@@ -28,8 +32,10 @@ from __future__ import annotations
 import json
 import logging
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -44,7 +50,7 @@ from streetloc.cnn import (
 )
 from streetloc.depth25d import CameraModel, depth_to_points
 from streetloc.dror import dror_keep_mask
-from streetloc.images import KIND_SENSOR, lidar_height_m
+from streetloc.images import kind_sensor, lidar_height_m, split_turned_view
 from streetloc.io import (
     InputError,
     atomic_dir,
@@ -91,14 +97,17 @@ class Mode:
     thinned: str | None = None  # fog-thinned database views (with localize.thinned_views)
     refines: str | None = None  # icp: the mode whose answers it refines
     cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
+    turned_views: bool = False  # database also holds the wedges turned by the images' yaw offsets
 
 
 MODES: dict[str, Mode] = {
     "paper": Mode("cnn", "lidar25d", "lidar25d", None, "fusion"),
     "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
     "rgbd": Mode("cnn", "fusion", "fusion", None, "fusion"),
-    "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d"),
-    "depth25d_dense": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d_dense"),
+    "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d",
+                     turned_views=True),
+    "depth25d_dense": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d_dense",
+                           turned_views=True),
     "oracle": Mode("oracle"),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
@@ -124,7 +133,7 @@ def query_sensor(name: str) -> str:
         return "lidar"
     if mode.kind == "oracle":
         return "poses"
-    return KIND_SENSOR[mode.query]
+    return kind_sensor(mode.query)
 
 
 def wrap_angles(a: np.ndarray) -> np.ndarray:
@@ -132,25 +141,43 @@ def wrap_angles(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def database_blocks(mode: Mode, p: LocalizeParams) -> list[tuple[str, bool]]:
-    """The database's blocks of views, in order: (image kind, seen turned round)."""
-    kinds = [mode.database] + ([mode.thinned] if p.thinned_views and mode.thinned else [])
+class Block(NamedTuple):
+    """One block of database views: every map frame's image of ``kind``."""
+
+    kind: str
+    turned: bool  # seen facing the other way (a query driving the street the other way)
+    yaw_deg: float = 0.0  # the camera turned by this much (left positive) from the map's heading
+
+
+def database_blocks(mode: Mode, p: LocalizeParams, kinds: Iterable[str] = ()) -> list[Block]:
+    """The database's blocks of views, in order. ``kinds``: the image kinds the map has (its
+    ``index.csv`` columns); a mode with ``turned_views`` adds every turned wedge of its
+    database views among them, after the unturned ones."""
+    kinds_in = [mode.database] + ([mode.thinned] if p.thinned_views and mode.thinned else [])
+    back_kinds = []
     blocks = []
-    for kind in kinds:
-        blocks.append((kind, False))
+    for kind in kinds_in:
+        blocks.append(Block(kind, False))
         if p.rotate_database and mode.database_back is not None:
             back = kind if mode.database_back == "rot180" else mode.database_back
-            blocks.append((back, True))
+            blocks.append(Block(back, True))
+            back_kinds.append(back)
+    if mode.turned_views:
+        for kind in kinds:
+            base, yaw_deg = split_turned_view(kind)
+            if yaw_deg and (base == mode.database or (base in back_kinds and mode.database_back != "rot180")):
+                blocks.append(Block(kind, base != mode.database, yaw_deg))
     return blocks
 
 
-def _turned_database(db: pd.DataFrame, turned_blocks: list[bool]) -> tuple:
+def _turned_database(db: pd.DataFrame, blocks: list[Block]) -> tuple:
     """Database row arrays, one copy of the map frames per block of views."""
-    reps = len(turned_blocks)
+    reps = len(blocks)
     xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
     yaw = db["yaw"].to_numpy()
-    yaw = np.concatenate([wrap_angles(yaw + math.pi) if t else yaw for t in turned_blocks])
-    turned = np.repeat(np.array(turned_blocks, dtype=bool), len(db))
+    yaw = np.concatenate([wrap_angles(yaw + (math.pi if b.turned else 0.0) + math.radians(b.yaw_deg))
+                          if b.turned or b.yaw_deg else yaw for b in blocks])
+    turned = np.repeat(np.array([b.turned for b in blocks], dtype=bool), len(db))
     return (xy, yaw, np.tile(db["street"].to_numpy(), reps), np.tile(db["frame"].to_numpy(), reps),
             turned)
 
@@ -159,6 +186,11 @@ def _turned_database(db: pd.DataFrame, turned_blocks: list[bool]) -> tuple:
 # whose features the CNN's first convolution computes over the occupied pixels only.
 SPARSE_KINDS = frozenset({"lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "depth25d",
                           "depth25d_dense"})
+
+
+def is_sparse_kind(kind: str) -> bool:
+    """Whether an image kind (a turned wedge included) is one of :data:`SPARSE_KINDS`."""
+    return split_turned_view(kind)[0] in SPARSE_KINDS
 
 
 def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
@@ -172,7 +204,7 @@ def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
     nets: dict[bool, object] = {}
 
     def embed(imgs: np.ndarray, kind: str) -> np.ndarray:
-        sparse = kind in SPARSE_KINDS
+        sparse = is_sparse_kind(kind)
         if sparse not in nets:
             nets[sparse] = inference_network(model, sparse_input=sparse)
         return extract_features(model, imgs, p.feature_layer, p.batch_size, nets[sparse], sparse_input=sparse)
@@ -187,9 +219,9 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
     """The K-NN index over the mode's database views, block after block (``database_blocks``)."""
     if mode.kind == "oracle":  # nearest by true position
         return build_index(db[["x", "y"]].to_numpy(), p.k, 0)  # exact: it is the floor
-    blocks = database_blocks(mode, p)
+    blocks = database_blocks(mode, p, db.columns)
     feats = None
-    for b, (kind, turned) in enumerate(blocks):
+    for b, (kind, turned, _) in enumerate(blocks):
         flip = turned and mode.database_back == "rot180"  # the 360° scan seen from the other heading
         block = embed_images(embed, db_images, db, kind, p.batch_size, flip)
         if feats is None:
@@ -275,10 +307,11 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
         index = database_index(mode, db, db_images, embed, p)
         if index_file is not None:
             save_index(index, index_file)
-    turned_blocks = [False] if mode.kind == "oracle" else [t for _, t in database_blocks(mode, p)]
-    if len(turned_blocks) * len(db) != len(index.data):
+    blocks = [Block("", False)] if mode.kind == "oracle" else database_blocks(mode, p, db.columns)
+    turned_blocks = [b.turned for b in blocks]
+    if len(blocks) * len(db) != len(index.data):
         raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
-    db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, turned_blocks)
+    db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, blocks)
     q_feats = (queries[["x", "y"]].to_numpy() if mode.kind == "oracle"
                else embed_images(embed, q_images, queries, mode.query, p.batch_size))
     dist_all, idx_all = query_index(index, q_feats)

@@ -48,6 +48,12 @@ Variants = Annotated[tuple[Annotated[str, AfterValidator(_known_variant)], ...],
                      Field(strict=False, min_length=1, description="a non-empty list of strings"),
                      _require(lambda v: len(set(v)) == len(v), "expected distinct values")]
 
+# Yaw offsets of the turned camera-view wedges (degrees, left positive; 0 is the wedge itself).
+YawOffsets = Annotated[tuple[float, ...], Field(strict=False, description="a list of numbers"),
+                       _require(lambda v: len(set(v)) == len(v) and 0.0 not in v,
+                                "expected distinct non-zero values"),
+                       _require(lambda v: all(-30.0 <= d <= 30.0 for d in v), "expected values in [-30, 30]")]
+
 SchedulerAddress = Annotated[str, _require(lambda v: v.strip() == v != "" and " " not in v,
                                            "expected a scheduler address like tcp://host:8786, or null")]
 
@@ -223,6 +229,10 @@ class ImagesParams(_Section):
     # MOR (m) of the thinned LiDAR views (lidar25d_thinned: the scan as fog of that
     # visibility would thin it); 0: none are made.
     thinned_mor_m: float = Field(40.0, ge=0.0, le=10000.0)
+    # The map's camera-view wedges also cut with the camera turned by each of these yaws
+    # (lidar25d_fov_yaw<offset>, lidar25d_fov_back_yaw<offset>): the camera-only database's
+    # views of a place at the headings a robot on the street takes (README, camera-only).
+    fov_yaw_offsets_deg: YawOffsets = (-5.0, -2.5, 2.5, 5.0)
     # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018;
     # streetloc/dror.py). Off by default: the PCA noise filter already removes the isolated
     # returns there, and DROR's loss of real far returns cost the camera modes matched against

@@ -35,7 +35,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from streetloc.evaluate import table_metrics
-from streetloc.images import KIND_SENSOR, frame_images, image_specs
+from streetloc.images import frame_images, image_specs, kind_sensor
 from streetloc.io import (
     InputError,
     atomic_dir,
@@ -138,7 +138,7 @@ def localize_recorded_drive(drive_dir: Path, out_dir: Path, params: Params, mode
     db = read_index(images, "map")
     map_poses = pd.read_csv(raw / "map" / "poses.csv")
     kinds = tuple(dict.fromkeys(MODES[m].query for m in modes if MODES[m].query))
-    needed = {KIND_SENSOR[k] for k in kinds} | {"lidar" for m in modes if MODES[m].kind == "scancontext"}
+    needed = {kind_sensor(k) for k in kinds} | {"lidar" for m in modes if MODES[m].kind == "scancontext"}
     needed |= {("camera" if MODES[m].cloud == "depth" else "lidar") for m in modes if MODES[m].kind == "icp"}
     specs = image_specs(params.images, sensors)
     queries = _queries(poses, truth)

@@ -128,6 +128,7 @@ images:
   depth_sampling: lidar_beams # depth25d: the depth image at the LiDAR's beams (lidar_beams) or all of it (dense)
   beam_tolerance_deg: 0.3     # a depth pixel's largest angle from a LiDAR beam
   thinned_mor_m: 40.0         # fog-thinned LiDAR views: the scans in fog of this MOR (m); 0: none
+  fov_yaw_offsets_deg: [-5.0, -2.5, 2.5, 5.0]  # map camera-view wedges also cut turned by these yaws (deg, left +)
   dror: true                  # DROR de-noising of every LiDAR scan (Charron et al., 2018)
   dror_radius_multiplier: 3.0 # search radius: max(dror_min_radius_m, multiplier · range · azimuth step)
   dror_min_neighbours: 3
