@@ -80,8 +80,10 @@ def ihs_with_intensity(rgb: np.ndarray, intensity: np.ndarray, new_intensity: np
     the round trip is ``rgb · I'/I``; black (I = 0, grey by convention: H = S = 0) becomes
     the grey ``(I', I', I')``. This skips the arccos and the two cosines per pixel
     (``tests/test_ihs.py`` checks the two against each other)."""
-    scale = new_intensity / np.where(intensity > 0, intensity, 1)
-    return np.where((intensity > 0)[..., None], rgb * scale[..., None], new_intensity[..., None])
+    lit = intensity > 0
+    out = rgb * (new_intensity / np.where(lit, intensity, 1))[..., None]
+    np.copyto(out, new_intensity[..., None], where=~lit[..., None])
+    return out
 
 
 def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float = 0.4,
@@ -92,14 +94,23 @@ def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float 
         raise ValueError(f"mode must be one of {FUSION_MODES}, got {mode!r}")
     if rgb_uint8.shape[:2] != depth_m.shape:
         raise ValueError(f"RGB {rgb_uint8.shape[:2]} and depth {depth_m.shape} differ in size")
-    rgb = rgb_uint8.astype(np.float32) / np.float32(255)
-    intensity = rgb.sum(axis=-1) / np.float32(3)
+    # In place where a step has the array to itself: the same operations in the same order
+    # as the plain expressions (the same bits, tests/test_ihs.py), a third fewer passes over
+    # the image (benchmarks/bench_images.py).
+    rgb = rgb_uint8.astype(np.float32)
+    rgb /= np.float32(255)
+    intensity = rgb.sum(axis=-1)
+    intensity /= np.float32(3)
     has_depth = depth_m > 0
-    near_bright = 1 - np.clip((depth_m.astype(np.float32) - depth_min_m) / (depth_max_m - depth_min_m), 0, 1)
+    normalised = depth_m.astype(np.float32)
+    normalised -= depth_min_m
+    normalised /= depth_max_m - depth_min_m
+    near_bright = 1 - np.clip(normalised, 0, 1, out=normalised)
     w = 1.0 if mode == "replace" else weight
     fused_i = np.where(has_depth, (1 - w) * intensity + w * near_bright, intensity).astype(np.float32)
-    out = np.clip(ihs_with_intensity(rgb, intensity, fused_i), 0, 1)
-    img = np.rint(out * 255).astype(np.uint8)
+    out = np.clip(ihs_with_intensity(rgb, intensity, fused_i), 0, 1, out=rgb)
+    out *= 255
+    img = np.rint(out, out=out).astype(np.uint8)
     if img.shape[:2] != (size_px, size_px):
         img = cv2.resize(img, (size_px, size_px), interpolation=cv2.INTER_AREA)
     return img

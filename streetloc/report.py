@@ -84,7 +84,10 @@ def _camera_reading(m: dict) -> list[str]:
         f"is sparse, so the two images differ in texture even where they see the same walls. Sampled at the "
         f"LiDAR's own beams × azimuth steps (`depth25d`), the same camera reaches "
         f"{d['depth25d']['street_accuracy']:.3f} (MED {d['depth25d']['med_m']:.1f} m, Recall@1 5 m "
-        f"{d['depth25d']['recall1_5m']:.3f}): like-with-like images, no retraining."]
+        f"{d['depth25d']['recall1_5m']:.3f}): like-with-like images, no retraining, against a database "
+        f"that also holds every map wedge cut with the camera turned by a few degrees "
+        f"(`images.fov_yaw_offsets_deg`), since a 57° view of a place, unlike a 360° scan, changes with "
+        f"the robot's heading there."]
     if "depth25d" in t:
         td, ti = t["depth25d"], t.get("depth25d_icp", {})
         lines.append(
