@@ -17,7 +17,7 @@ from pathlib import Path
 
 from streetloc.depth25d import depth_to_25d_image, lidar_in_camera_view
 from streetloc.ihs import fuse_rgbd
-from streetloc.images import image_specs, load_frame
+from streetloc.images import frame_images, image_specs, load_frame, turned_view_kind
 from streetloc.params import load_params
 from streetloc.pca25d import NoiseSpec, lidar_to_25d_image
 
@@ -56,6 +56,9 @@ def main() -> None:
         "LiDAR cut to camera view -> 2.5D":
             lambda p, rgb, d: lidar_to_25d_image(lidar_in_camera_view(p, s.camera), s.axes, ground=s.ground,
                                                  beams=s.beams, noise=s.noise, raster=view),
+        # What images.fov_yaw_offsets_deg adds per map frame: this, twice per offset.
+        "the same, camera turned by 5° (a turned wedge)":
+            lambda p, rgb, d: frame_images(p, None, None, s, (turned_view_kind("lidar25d_fov", 5.0),)),
     }
     medians = {}
     for name, fn in cases.items():
