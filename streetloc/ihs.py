@@ -71,7 +71,8 @@ def ihs_to_rgb(intensity: np.ndarray, hue_deg: np.ndarray, sat: np.ndarray) -> n
                      low * rg + mid * gb + high * br], axis=-1)
 
 
-def ihs_with_intensity(rgb: np.ndarray, intensity: np.ndarray, new_intensity: np.ndarray) -> np.ndarray:
+def ihs_with_intensity(rgb: np.ndarray, intensity: np.ndarray, new_intensity: np.ndarray,
+                       out: np.ndarray | None = None) -> np.ndarray:
     """``ihs_to_rgb(new_intensity, *rgb_to_ihs(rgb)[1:])`` in closed form: RGB → IHS, I
     replaced, IHS → RGB.
 
@@ -79,9 +80,11 @@ def ihs_with_intensity(rgb: np.ndarray, intensity: np.ndarray, new_intensity: np
     channel ratios only), and the inverse (eq. 6–7) is linear in I at fixed H and S, so
     the round trip is ``rgb · I'/I``; black (I = 0, grey by convention: H = S = 0) becomes
     the grey ``(I', I', I')``. This skips the arccos and the two cosines per pixel
-    (``tests/test_ihs.py`` checks the two against each other)."""
+    (``tests/test_ihs.py`` checks the two against each other). ``out``: written there (it may
+    be ``rgb`` itself)."""
     lit = intensity > 0
-    out = rgb * (new_intensity / np.where(lit, intensity, 1))[..., None]
+    scale = (new_intensity / np.where(lit, intensity, 1))[..., None]
+    out = rgb * scale if out is None else np.multiply(rgb, scale, out=out)
     np.copyto(out, new_intensity[..., None], where=~lit[..., None])
     return out
 
@@ -94,21 +97,29 @@ def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float 
         raise ValueError(f"mode must be one of {FUSION_MODES}, got {mode!r}")
     if rgb_uint8.shape[:2] != depth_m.shape:
         raise ValueError(f"RGB {rgb_uint8.shape[:2]} and depth {depth_m.shape} differ in size")
-    # In place where a step has the array to itself: the same operations in the same order
-    # as the plain expressions (the same bits, tests/test_ihs.py), a third fewer passes over
-    # the image (benchmarks/bench_images.py).
+    # In place where a step has the array to itself, and element-wise: the same operations in
+    # the same order as the plain expressions, so the same bits (tests/test_ihs.py), at a
+    # third of the time (benchmarks/bench_images.py).
     rgb = rgb_uint8.astype(np.float32)
     rgb /= np.float32(255)
-    intensity = rgb.sum(axis=-1)
+    # (R + G) + B: the order numpy's sum over the 3-long channel axis adds in, element-wise
+    # (no strided reduction, and nothing a CPU's vector width could reorder).
+    intensity = rgb[..., 0] + rgb[..., 1]
+    intensity += rgb[..., 2]
     intensity /= np.float32(3)
     has_depth = depth_m > 0
-    normalised = depth_m.astype(np.float32)
-    normalised -= depth_min_m
-    normalised /= depth_max_m - depth_min_m
-    near_bright = 1 - np.clip(normalised, 0, 1, out=normalised)
-    w = 1.0 if mode == "replace" else weight
-    fused_i = np.where(has_depth, (1 - w) * intensity + w * near_bright, intensity).astype(np.float32)
-    out = np.clip(ihs_with_intensity(rgb, intensity, fused_i), 0, 1, out=rgb)
+    near_bright = depth_m.astype(np.float32)
+    near_bright -= depth_min_m
+    near_bright /= depth_max_m - depth_min_m
+    np.clip(near_bright, 0, 1, out=near_bright)
+    np.subtract(1, near_bright, out=near_bright)
+    if mode == "replace":  # (1 − 1)·I + 1·D is D exactly
+        fused_i = np.where(has_depth, near_bright, intensity)
+    else:
+        fused_i = np.where(has_depth, (1 - weight) * intensity + weight * near_bright, intensity
+                           ).astype(np.float32)
+    out = ihs_with_intensity(rgb, intensity, fused_i, out=rgb)
+    np.clip(out, 0, 1, out=out)
     out *= 255
     img = np.rint(out, out=out).astype(np.uint8)
     if img.shape[:2] != (size_px, size_px):

@@ -63,3 +63,29 @@ def test_closed_form_intensity_swap_equals_the_ihs_round_trip():
     new_i = rng.random(len(rgb))
     np.testing.assert_allclose(ihs_with_intensity(rgb, intensity, new_i), ihs_to_rgb(new_i, hue, sat),
                                atol=1e-9)
+
+
+def _plain_fusion(rgb_uint8: np.ndarray, depth_m: np.ndarray, depth_min_m: float, depth_max_m: float,
+                  weight: float) -> np.ndarray:
+    """The fusion written as plain expressions (a channel-axis sum, a generic blend), as the
+    pipeline computed it before its in-place form."""
+    rgb = rgb_uint8.astype(np.float32) / np.float32(255)
+    intensity = rgb.sum(axis=-1) / np.float32(3)
+    near = 1 - np.clip((depth_m.astype(np.float32) - depth_min_m) / (depth_max_m - depth_min_m), 0, 1)
+    fused = np.where(depth_m > 0, (1 - weight) * intensity + weight * near, intensity).astype(np.float32)
+    scale = fused / np.where(intensity > 0, intensity, 1)
+    out = np.where((intensity > 0)[..., None], rgb * scale[..., None], fused[..., None])
+    return np.rint(np.clip(out, 0, 1) * 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("mode, weight", [("replace", 1.0), ("blend", 0.3), ("blend", 1.0)])
+def test_in_place_fusion_gives_the_plain_expressions_bits(mode, weight):
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        rgb = rng.integers(0, 256, (224, 224, 3), dtype=np.uint8)
+        rgb[:20] = 0  # black
+        rgb[20:40] = rgb[20:40, :, :1]  # greys
+        depth = np.where(rng.random((224, 224)) < 0.2, 0.0, rng.random((224, 224)) * 50.0)
+        np.testing.assert_array_equal(
+            fuse_rgbd(rgb, depth, depth_min_m=0.4, depth_max_m=40.0, mode=mode, weight=weight),
+            _plain_fusion(rgb, depth, 0.4, 40.0, 1.0 if mode == "replace" else weight))
