@@ -153,20 +153,19 @@ def database_blocks(mode: Mode, p: LocalizeParams, kinds: Iterable[str] = ()) ->
     """The database's blocks of views, in order. ``kinds``: the image kinds the map has (its
     ``index.csv`` columns); a mode with ``turned_views`` adds every turned wedge of its
     database views among them, after the unturned ones."""
-    kinds_in = [mode.database] + ([mode.thinned] if p.thinned_views and mode.thinned else [])
-    back_kinds = []
     blocks = []
-    for kind in kinds_in:
+    for kind in [mode.database] + ([mode.thinned] if p.thinned_views and mode.thinned else []):
         blocks.append(Block(kind, False))
         if p.rotate_database and mode.database_back is not None:
-            back = kind if mode.database_back == "rot180" else mode.database_back
-            blocks.append(Block(back, True))
-            back_kinds.append(back)
-    if mode.turned_views:
+            blocks.append(Block(kind if mode.database_back == "rot180" else mode.database_back, True))
+    if mode.turned_views:  # the wedge kinds facing each way, and whether that is turned round
+        facing = {mode.database: False}
+        if p.rotate_database and mode.database_back not in (None, "rot180"):
+            facing[mode.database_back] = True
         for kind in kinds:
             base, yaw_deg = split_turned_view(kind)
-            if yaw_deg and (base == mode.database or (base in back_kinds and mode.database_back != "rot180")):
-                blocks.append(Block(kind, base != mode.database, yaw_deg))
+            if yaw_deg and base in facing:
+                blocks.append(Block(kind, facing[base], yaw_deg))
     return blocks
 
 
