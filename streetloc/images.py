@@ -64,7 +64,7 @@ KIND_SENSOR = {"lidar25d": "lidar", "lidar25d_thinned": "lidar", "lidar25d_fov":
                "depth25d_dense": "camera"}
 DRIVES = ("map", "query")
 FOV_KINDS = ("lidar25d_fov", "lidar25d_fov_back")  # the camera-view wedges, which also come turned
-_TURNED_VIEW = re.compile(r"(\w+?)_yaw([+-]\d+(?:\.\d+)?)")
+_TURNED_VIEW = re.compile(r"(\w+?)_yaw([+-]\d+(?:\.\d+)?(?:e[+-]\d+)?)")  # as format "+g" writes it
 POSE_COLUMNS = ("frame", "time_s", "x", "y", "yaw", "street", "street_name", "s_m", "condition")
 
 

@@ -105,7 +105,7 @@ def test_turning_about_z_is_the_sensor_frame_turned(scans):
 def test_turned_view_kinds_round_trip_and_only_the_map_has_them():
     p = Params().images
     for wedge in FOV_KINDS:
-        for yaw in (-5.0, -2.5, 2.5, 5.0, 12.0):
+        for yaw in (-5.0, -2.5, 2.5, 5.0, 12.0, 1e-5, -30.0):
             assert split_turned_view(turned_view_kind(wedge, yaw)) == (wedge, yaw)
     assert split_turned_view("lidar25d_fov_yaw+5_pixels") == ("lidar25d_fov_yaw+5_pixels", 0.0)
     with pytest.raises(ValueError, match="camera-view wedges"):
