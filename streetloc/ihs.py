@@ -98,8 +98,8 @@ def fuse_rgbd(rgb_uint8: np.ndarray, depth_m: np.ndarray, *, depth_min_m: float 
     if rgb_uint8.shape[:2] != depth_m.shape:
         raise ValueError(f"RGB {rgb_uint8.shape[:2]} and depth {depth_m.shape} differ in size")
     # In place where a step has the array to itself, and element-wise: the same operations in
-    # the same order as the plain expressions, so the same bits (tests/test_ihs.py), at a
-    # third of the time (benchmarks/bench_images.py).
+    # the same order as the plain expressions, so the same bits (tests/test_ihs.py), in about
+    # 40 % of the time (benchmarks/bench_images.py).
     rgb = rgb_uint8.astype(np.float32)
     rgb /= np.float32(255)
     # (R + G) + B: the order numpy's sum over the 3-long channel axis adds in, element-wise

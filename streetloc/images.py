@@ -228,8 +228,9 @@ def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.
         return thin_like_fog(points, intensity, s.thinned_mor_m, s.detection_threshold,
                              s.intensity_saturation_m)
 
-    def wedge(kind: str) -> np.ndarray:  # a camera-view wedge, turned by the kind's yaw
-        base, yaw_deg = split_turned_view(kind)
+    def wedge(base: str, yaw_deg: float) -> np.ndarray:  # a camera-view wedge (FOV_KINDS), turned
+        # lidar25d_fov_back: what a camera facing backwards would see, in its own frame: the
+        # database view for a query that drives the street the other way.
         pts = points * np.array([-1.0, -1.0, 1.0]) if base == "lidar25d_fov_back" else points
         return lidar_image(lidar_in_camera_view(turn_about_z(pts, yaw_deg) if yaw_deg else pts, s.camera),
                            view)
@@ -237,17 +238,14 @@ def frame_images(points: np.ndarray | None, rgb: np.ndarray | None, depth_m: np.
     makers = {
         "lidar25d": lambda: lidar_image(points, s.raster),
         "lidar25d_thinned": lambda: lidar_image(thinned(), s.raster) if s.thinned_mor_m > 0 else blank,
-        "lidar25d_fov": lambda: wedge("lidar25d_fov"),
-        # What a camera facing backwards would see, in its own frame: the database
-        # view for a query that drives the street the other way.
-        "lidar25d_fov_back": lambda: wedge("lidar25d_fov_back"),
         "fusion": lambda: fuse_rgbd(rgb, depth_m, depth_min_m=s.camera.depth_min_m,
                                     depth_max_m=s.camera.depth_max_m, mode=s.fusion_mode,
                                     weight=s.fusion_weight, size_px=s.raster.size_px),
         "depth25d": depth_image,
         "depth25d_dense": dense_depth_image,
     }
-    return {kind: makers[kind]() if kind in makers else wedge(kind) for kind in kinds}
+    views = {kind: split_turned_view(kind) for kind in kinds}
+    return {kind: wedge(*views[kind]) if views[kind][0] in FOV_KINDS else makers[kind]() for kind in kinds}
 
 
 def load_frame(raw_drive: Path, frame: int, sensors: tuple[str, ...] = ("lidar", "camera")

@@ -82,9 +82,8 @@ def _wedges(points: np.ndarray, specs, kinds: tuple[str, ...]) -> dict[str, np.n
 def test_a_turned_wedge_is_what_the_turned_sensor_sees(scans, specs, wedge, turned_heading):
     kind = turned_view_kind(wedge, TURN_DEG)
     turned = _wedges(scans[0.0], specs, (wedge, kind))
-    seen = _wedges(scans[TURN_DEG], specs, ("lidar25d_fov",))["lidar25d_fov"]
-    if wedge == "lidar25d_fov_back":  # the back wedge of the scan at YAW: the turned scan's front
-        seen = _wedges(scans[turned_heading], specs, ("lidar25d_fov",))["lidar25d_fov"]
+    # The front wedge of the scan taken at the turned heading (for the back wedge: turned round too).
+    seen = _wedges(scans[turned_heading], specs, ("lidar25d_fov",))["lidar25d_fov"]
     occupied = seen.any(axis=2)
     assert occupied.sum() > 40  # a top view: walls and posts are lines and dots
     differs = (turned[kind] != seen).any(axis=2)
