@@ -50,8 +50,18 @@ class LocalizationCNN(nn.Module):
         self.fc = nn.Linear(32 * 14 * 14, n_classes)
 
     def pool2(self, x: torch.Tensor) -> torch.Tensor:
-        """The 6272-d output of the second max-pool (flattened)."""
-        return self.features(x - self.mean_image).flatten(1)
+        """The 6272-d output of the second max-pool (flattened).
+
+        Each block runs conv → batch norm → max-pool → ReLU: max and ReLU commute (ReLU is
+        monotone), so this is Table I's conv → batch norm → ReLU → max-pool with the ReLU, its
+        gradient and its saved activation on 16× fewer values; values and gradients are
+        Table I order's bit for bit (a pooled value > 0 passes its gradient to the same window
+        element either way, one ≤ 0 passes none)."""
+        f = self.features
+        h = x - self.mean_image
+        for conv, bn, relu, pool in ((f[0], f[1], f[2], f[3]), (f[4], f[5], f[6], f[7])):
+            h = relu(pool(bn(conv(h))))
+        return h.flatten(1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Class logits; the softmax of layer 11 is applied by the loss or by the caller."""

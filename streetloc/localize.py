@@ -214,6 +214,14 @@ def index_spec(p: LocalizeParams) -> IndexSpec:
     return IndexSpec(p.index, p.hnsw_m, p.hnsw_ef_construction, p.hnsw_ef_search)
 
 
+def _database_recipe(mode: Mode, model_file: Path | None, blocks: list[Block]) -> tuple:
+    """What a database index is a function of, given one database and ``localize`` params: the
+    embedding (its kind and model file) and the blocks of views. Modes with the same recipe
+    (``depth25d`` and ``depth25d_dense``: the same map wedges, model and blocks; only their
+    queries differ) have the same index, bit for bit."""
+    return mode.kind, None if model_file is None else str(model_file), tuple(blocks)
+
+
 def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: LocalizeParams) -> FeatureIndex:
     """The K-NN index over the mode's database views, block after block (``database_blocks``)."""
     if mode.kind == "oracle":  # nearest by true position
@@ -291,22 +299,31 @@ def neighbour_views(dist: np.ndarray, idx: np.ndarray, n_frames: int, turned_blo
 
 def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
                   model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
-                  reuse_index: bool = False) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray] | None]:
+                  reuse_index: bool = False, built: dict | None = None
+                  ) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray] | None]:
     """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table, and
     (CNN and pixels) each query's ``localize.track_neighbours`` nearest views and distances
     (:func:`neighbour_views`).
 
     With ``index_file`` the database index is saved there, or, with ``reuse_index``, read
-    from there instead of being rebuilt from the map images.
+    from there instead of being rebuilt from the map images. ``built`` (a dict, kept by the
+    caller across modes of one database) holds the last database index built, under its
+    recipe (:func:`_database_recipe`): a mode with the same recipe takes it as it is.
     """
     embed = _embedder(mode, model_file, p) if mode.kind != "oracle" else None
+    blocks = [Block("", False)] if mode.kind == "oracle" else database_blocks(mode, p, db.columns)
+    recipe = _database_recipe(mode, model_file, blocks)
     if reuse_index and index_file is not None:
         index = load_index(index_file, index_spec(p))
+    elif built is not None and recipe in built:
+        index = built[recipe]
     else:
         index = database_index(mode, db, db_images, embed, p)
-        if index_file is not None:
-            save_index(index, index_file)
-    blocks = [Block("", False)] if mode.kind == "oracle" else database_blocks(mode, p, db.columns)
+    if built is not None and recipe not in built:
+        built.clear()  # one index kept: the modes sharing a database come one after the other
+        built[recipe] = index
+    if index_file is not None and not reuse_index:
+        save_index(index, index_file)
     turned_blocks = [b.turned for b in blocks]
     if len(blocks) * len(db) != len(index.data):
         raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
@@ -418,6 +435,7 @@ class QueryRegistration:
     def __init__(self, db: pd.DataFrame, q_raw: Path, spec: IcpSpec, targets: dict[int, tuple],
                  cloud: str = "lidar", sensors: dict | None = None) -> None:
         self.spec, self.targets, self.cloud, self.q_raw = spec, targets, cloud, q_raw
+        self._last: tuple[int, np.ndarray] | None = None  # (frame, its cloud)
         self.db_by_frame = db.set_index("frame")
         self.camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
         self.max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
@@ -430,8 +448,13 @@ class QueryRegistration:
             self.min_z = spec.min_height_m - lidar_height_m(sensors)
 
     def query_points(self, query_frame: int) -> np.ndarray:
-        return query_cloud(self.q_raw, query_frame, self.cloud, self.camera, self.max_range,
-                           self.dror_azimuth, self.min_z)
+        # The last frame's cloud is kept: a tracked frame is often registered twice in a row
+        # (from the odometry's prediction, then at the filter's match), and reading and
+        # de-noising its scan costs more than one registration.
+        if self._last is None or self._last[0] != query_frame:
+            self._last = query_frame, query_cloud(self.q_raw, query_frame, self.cloud, self.camera,
+                                                  self.max_range, self.dror_azimuth, self.min_z)
+        return self._last[1]
 
     def register(self, query_frame: int, map_frame: int, init: np.ndarray) -> tuple[np.ndarray, float] | None:
         """(relative pose, fitness) of the query in the map frame's sensor frame, or None when
@@ -521,6 +544,7 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
             raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
     sensor_height = lidar_height_m(sensors)
     tables: dict[str, pd.DataFrame] = {}
+    built: dict = {}  # the last database index built, for the next mode with the same one
     for name, mode in MODES.items():
         if name not in modes:
             continue
@@ -541,7 +565,7 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
             if model_file is not None and not model_file.is_file():
                 raise InputError(f"{model_file}: missing (run the train stage first)")
             tables[name], near = localize_mode(mode, db, db_images, queries, q_images, model_file, p,
-                                               index_file, reuse_indexes)
+                                               index_file, reuse_indexes, built)
         if neighbours is not None and name in DISTANCE_MODES and near is not None:
             neighbours[name] = near
     return tables

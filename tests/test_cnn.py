@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import torch
 
@@ -49,3 +51,32 @@ def test_training_is_deterministic_and_learns(tmp_path):
     assert classes == ["0", "1"] and meta == {"x": 1}
     np.testing.assert_array_equal(extract_features(a, images[:5]), extract_features(c, images[:5]))
     assert extract_features(c, images[:5], "fc").shape == (5, 2)
+
+
+def _table_1_order_logits(model: LocalizationCNN, x: torch.Tensor) -> torch.Tensor:
+    """The logits with the layers run in Table I's order (conv, BN, ReLU, max-pool)."""
+    return model.fc(model.features(x - model.mean_image).flatten(1))
+
+
+def test_training_forward_and_gradients_are_table_1_orders_bit_for_bit():
+    """pool2 runs each max-pool before its ReLU; in training mode the logits and every
+    gradient equal those of Table I's layer order exactly, on LiDAR-like images whose empty
+    pixels make ties in nearly every pooling window."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(1)
+    images = np.zeros((6, 224, 224, 3), np.uint8)
+    occupied = rng.random((6, 224, 224)) < 0.08
+    images[occupied] = rng.integers(1, 256, (int(occupied.sum()), 3), dtype=np.uint8)
+    x = torch.from_numpy(images.transpose(0, 3, 1, 2).copy()).float() / 255.0
+    y = torch.tensor([0, 1, 2, 3, 0, 1])
+    model = LocalizationCNN(4, x.mean(0))
+    reference = copy.deepcopy(model)
+    model.train(), reference.train()
+    logits, ref_logits = model(x), _table_1_order_logits(reference, x)
+    assert torch.equal(logits, ref_logits)
+    torch.nn.functional.cross_entropy(logits, y).backward()
+    torch.nn.functional.cross_entropy(ref_logits, y).backward()
+    for (name, p), q in zip(model.named_parameters(), reference.parameters()):
+        assert torch.equal(p.grad, q.grad), name
+    for a, b in zip(model.buffers(), reference.buffers()):  # batch norms' running statistics
+        assert torch.equal(a, b)

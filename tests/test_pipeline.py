@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -229,6 +230,37 @@ def test_the_track_stage_reads_track_neighbours_views_per_query(clone: Path):
         for row, d in zip(views, dist):
             kept = row >= 0
             assert len(set(row[kept])) == kept.sum() and (np.diff(d[kept]) >= 0).all()
+
+
+def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
+    """``depth25d`` and ``depth25d_dense`` search the same map wedges with the same model: the
+    index is built once and gives both modes the tables they get from an index of their own
+    (and the pipeline saved: the localize stage's tables)."""
+    import streetloc.localize as loc
+    from streetloc.params import load_params
+    from streetloc.train import read_index
+
+    p = load_params(clone / "params.yaml")
+    db, queries = read_index(clone / "data" / "images", "map"), read_index(clone / "data" / "images", "query")
+    assert any(loc.split_turned_view(c)[1] for c in db.columns)  # the turned wedges are in the smoke run
+    built_for = []
+    real = loc.database_index
+    monkeypatch.setattr(loc, "database_index",
+                        lambda mode, *a: built_for.append(mode.query) or real(mode, *a))
+    images = clone / "data" / "images"
+    model = clone / "models" / "drives_lidar25d_fov.pt"
+    shared: dict = {}
+    tables = {name: loc.localize_mode(loc.MODES[name], db, images / "map", queries, images / "query", model,
+                                      p.localize, built=shared)[0] for name in ("depth25d", "depth25d_dense")}
+    assert built_for == ["depth25d"]
+    own = loc.localize_mode(loc.MODES["depth25d_dense"], db, images / "map", queries, images / "query", model,
+                            p.localize)[0]
+    assert built_for == ["depth25d", "depth25d_dense"]
+    pd.testing.assert_frame_equal(tables["depth25d_dense"], own)
+    for name, table in tables.items():
+        saved = pd.read_csv(clone / "reports" / "queries" / f"drives_{name}.csv")
+        written = table.to_csv(index=False, float_format="%.6f")  # as the stage writes it
+        pd.testing.assert_frame_equal(pd.read_csv(io.StringIO(written)), saved)
 
 
 def test_trajectories_share_the_query_timestamps(clone: Path):
