@@ -7,8 +7,9 @@ not a test).
 ``streetloc.exacttorch`` undone before the first MKL call) and numpy's own matmul and
 transcendental loops in place of :mod:`streetloc.exactmath`'s (BLAS products, SIMD
 ``exp``/``arctan2``…). Its outputs are other bytes (on another CPU, other bytes again),
-so each stage runs in a checkout where ``dvc repro`` has run, and after a ``free`` run
-``dvc checkout --force`` puts the stage's pinned outputs back for the next stage.
+so each stage runs in a git checkout where ``dvc repro`` has run (and committed nothing
+since), and after a ``free`` run ``dvc checkout --force`` and ``git checkout reports`` put
+the stage's pinned outputs back for the next stage.
 
 Per stage: wall-clock seconds and CPU seconds (user + system of the stage's processes),
 medians over ``--repeats`` (the two configurations alternate which runs first), and the
@@ -99,7 +100,10 @@ def run_stage(workdir: Path, stage: str, config: str) -> tuple[float, float]:
 
 
 def restore(workdir: Path, stage: str) -> None:
+    """The stage's pinned outputs back: the cached ones from the DVC cache, the small
+    reports (``cache: false``, committed) from git."""
     dvc = Path(sys.executable).parent / "dvc"
+    subprocess.run(["git", "checkout", "-q", "--", "reports"], cwd=workdir, check=True)
     subprocess.run([str(dvc), "checkout", "--force", "-q", stage], cwd=workdir, check=True,
                    env={**os.environ, "PATH": f"{dvc.parent}{os.pathsep}{os.environ['PATH']}"})
 
