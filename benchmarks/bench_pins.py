@@ -35,6 +35,8 @@ from pathlib import Path
 
 import yaml
 
+from streetloc.variants import variant_overrides
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # Run in the child process, before the stage script: the pins undone.
@@ -72,16 +74,16 @@ sys.argv = [sys.argv[1]]
 runpy.run_path(sys.argv[0], run_name="__main__")
 """
 
-# The default sweep's variants by kind (streetloc.variants), for the extrapolation.
-KINDS = {"weather": ("rain", "fog", "fog_mor", "rain_"), "lit": ("dusk", "night"),
-         "lidar_fault": ("dropout_", "noise_"), "camera_fault": ("exposure_x", "blackout")}
+KINDS = ("weather", "lit", "lidar_fault", "camera_fault")
 
 
 def variant_kind(name: str) -> str:
-    for kind, prefixes in KINDS.items():
-        if any(name == p or name.startswith(p) for p in prefixes):
-            return kind
-    raise ValueError(f"variant {name!r} of no known kind")
+    """What a variant does (``streetloc.variants``), for the extrapolation: re-records the drive
+    in weather or under other light, or faults the LiDAR's or the camera's recording."""
+    overrides = variant_overrides(name)
+    if "condition" in overrides:
+        return "weather" if overrides["condition"] in ("rain", "fog") else "lit"
+    return "lidar_fault" if any(k.startswith("lidar_") for k in overrides) else "camera_fault"
 
 
 def run_stage(workdir: Path, stage: str, config: str) -> tuple[float, float]:

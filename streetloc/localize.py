@@ -319,9 +319,9 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
         index = built[recipe]
     else:
         index = database_index(mode, db, db_images, embed, p)
-    if built is not None and recipe not in built:
-        built.clear()  # one index kept: the modes sharing a database come one after the other
-        built[recipe] = index
+        if built is not None:
+            built.clear()  # one index kept: the modes sharing a database come one after the other
+            built[recipe] = index
     if index_file is not None and not reuse_index:
         save_index(index, index_file)
     turned_blocks = [b.turned for b in blocks]
