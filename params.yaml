@@ -161,6 +161,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_ef_search: 64
   low_memory: false           # true: freed memory back to the system at once (peak RSS; README city scale)
   track_neighbours: 1         # nearest views kept per query for the track stage (1: measured best, README)
+  icp_threads: 2              # threads registering the ICP modes' queries at once (same tables whatever it is)
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)
   motion_sigma_m: 0.25        # along-street spread per update
@@ -172,6 +173,7 @@ track:                        # Bayes filter over the map's views along each dri
   icp_hold_m: 10.0            # ICP modes: a frame without a kept registration carries the last one on by odometry this far
   icp_follow_step_m: 0.5      # ICP modes: register from the odometry's prediction; kept when it moves it at most this (0: off)
   icp_relocalize_m: 5.0       # ... until it has disagreed with the filter's estimate this many metres: re-localize
+  icp_threads: 2              # threads tracking the ICP modes' street drives at once (same tables whatever it is)
 
 robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
   variants: [rain, fog, dusk, night, fog_mor50, fog_mor30, fog_mor20, rain_5mmh, rain_25mmh, rain_50mmh,

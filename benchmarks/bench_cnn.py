@@ -13,7 +13,8 @@ Then the feature paths side by side (pinned kernels, one thread, batch 16, ms pe
 medians over ``--repeats`` rounds that run the paths in turn): ``dense before`` (the
 channels-last network in Table I's layer order, as extracted before), ``dense`` (today's
 ``extract_features``: contiguous memory, each ReLU after its pool) and ``sparse``
-(``sparse_input=True``: conv1 over the non-zero pixels only), on synthetic LiDAR-like 2.5D
+(``sparse_input=True``: conv1 over the non-zero pixels, conv2 over the positions they reach;
+``sparse conv1``: the sparse path before, conv2 dense in torch), on synthetic LiDAR-like 2.5D
 images (~8 % of the pixels: ring arcs, walls, blobs) and, where the pipeline has made them,
 on 64 real ones (``data/images/query/lidar25d``); with the largest difference of the sparse
 features from the dense ones.
@@ -246,6 +247,24 @@ def _dense_before(model) -> Callable[[np.ndarray], np.ndarray]:
     return run
 
 
+def _sparse_conv1_only(sparse_net, model):
+    """The sparse path as it was before conv2 was evaluated sparsely too: conv1 over the non-zero
+    pixels, then conv2 (+ BN) → max-pool → ReLU densely in torch (ATen im2col + MKL GEMM)."""
+    from streetloc.cnn import _fused_layers, _tail
+    from streetloc.exacttorch import torch
+
+    tail = _tail(_fused_layers(model)[1])
+
+    @torch.inference_mode()
+    def run(images: np.ndarray) -> np.ndarray:
+        out = []
+        for start in range(0, len(images), BATCH):
+            pool1 = sparse_net.pool1(images[start:start + BATCH])
+            out.append(tail(torch.from_numpy(pool1).permute(0, 3, 1, 2).contiguous()).flatten(1).numpy())
+        return np.concatenate(out)
+    return run
+
+
 def bench_features(repeats: int) -> None:
     from streetloc.cnn import TrainConfig, extract_features, inference_network, train_cnn
     from streetloc.exacttorch import torch
@@ -257,6 +276,7 @@ def bench_features(repeats: int) -> None:
     paths = {
         "dense before": _dense_before(model),
         "dense": lambda x: extract_features(model, x, batch_size=BATCH, network=dense_net),
+        "sparse conv1": _sparse_conv1_only(sparse_net, model),
         "sparse": lambda x: extract_features(model, x, batch_size=BATCH, network=sparse_net,
                                              sparse_input=True),
     }

@@ -14,9 +14,10 @@ step runs a few images at a time, batch norm over the whole mini-batch
 
 Features (:func:`extract_features`) come from the evaluation-mode layers with the batch norms
 folded in, either densely (torch convolutions) or, for LiDAR 2.5D images whose pixels are
-mostly 0, with the first convolution evaluated over the non-zero pixels only
-(:class:`SparseInputNetwork`, ``sparse_input=True``): the same function to float rounding,
-about 3× faster on such images (``benchmarks/bench_cnn.py``).
+mostly 0, with the first convolution evaluated over the non-zero pixels only and the
+second over the positions those pixels reach (:class:`SparseInputNetwork`,
+``sparse_input=True``): the same function to float rounding, several times faster on such
+images (``benchmarks/bench_cnn.py``).
 """
 
 from __future__ import annotations
@@ -229,6 +230,15 @@ _ROW = np.dtype((np.void, 64))  # 16 float32 as one item: numpy puts those faste
 del _yy, _xx
 
 
+# conv2's recomputed output positions are multiplied CONV2_ROWS at a time, the last block
+# zero-padded: MKL's GEMM rounds a row otherwise at another row count (measured: from 2 rows
+# up), and with one fixed shape a row's result depends on that row only, not on how many
+# positions an image changed nor on which others share its block (tests/test_cnn_sparse.py).
+CONV2_ROWS = 128
+# Padded conv2 input cell (3×3 patch's top-left) → the patch's cells, as (ky, kx) row-major.
+_PATCH_OFFSET = np.array([ky * _GRID + kx for ky in range(3) for kx in range(3)])
+
+
 @dataclass(frozen=True, eq=False)
 class SparseInputNetwork:
     """The evaluation-mode feature layers (BN folded) for images that are mostly zero pixels.
@@ -241,14 +251,24 @@ class SparseInputNetwork:
     onto ``base`` tap after tap in a fixed order, with element-wise IEEE operations only (no
     BLAS, no reductions whose order depends on the SIMD width), so the bits are the same on
     every x86-64 CPU. Max-pool 1 only changes in the 4×4 blocks that some tap reaches; the
-    others keep the precomputed ``pool(relu(base))``. conv2 → pool → ReLU then run batched in
-    torch, as in the dense network.
+    others keep the precomputed ``pool(relu(base))``.
+
+    conv2 (+ BN) is evaluated the same way one level up: each output position is its 3×3×16
+    input patch times the (144, 32) weight matrix (one GEMM row, MKL pinned, in blocks of a
+    fixed :data:`CONV2_ROWS` rows) plus the bias. A position whose patch holds no changed
+    max-pool-1 block has the patch of an empty image, so its value is ``conv2_base``'s,
+    precomputed with that same arithmetic; only the others are multiplied (about a tenth of
+    the max-pool-1 blocks change on a LiDAR 2.5D image, a quarter of conv2's positions then).
+    Max-pool 2 and its ReLU follow element-wise. So every feature is a function of the image
+    alone, the same on every x86-64 CPU, and the dense network's to float rounding.
     """
 
     tap_table: np.ndarray  # (9, 3, 256, 16): [tap, c, v] = (v/255 in float32) · w[:, c, tap]
     base_pixel_major: np.ndarray  # (16, 58·58, 16): base in the padded block grid, [4·iy + ix, block, o]
-    base_pooled: np.ndarray  # (58·58, 16): relu(max over each block of base), zeros +0
-    tail: nn.Sequential  # conv2 (+ BN) → max-pool → ReLU in torch
+    base_pooled: np.ndarray  # (58·58, 16): relu(max over each block of base), zeros +0, margins 0
+    conv2_matrix: torch.Tensor  # (144, 32): conv2's weights, rows (ky, kx, input channel)
+    conv2_bias: np.ndarray  # (32,)
+    conv2_base: np.ndarray  # (56·56, 32): conv2 of an empty image's max-pool 1, bias included
     pixel_budget: int = 1 << 12  # non-zero pixels per group of images: keeps the work in cache
 
     @classmethod
@@ -265,16 +285,29 @@ class SparseInputNetwork:
         padded[:, 4:4 + _SIDE, 4:4 + _SIDE] = base.numpy()
         pixel_major = np.ascontiguousarray(
             padded.reshape(16, _GRID, 4, _GRID, 4).transpose(2, 4, 1, 3, 0).reshape(16, _BLOCKS, 16))
-        return cls(tap_table, pixel_major, _pool_relu(pixel_major), _tail(conv2))
+        pooled = _pool_relu(pixel_major)
+        _zero_margins(pooled.reshape(1, _GRID, _GRID, 16))  # conv2's zero padding
+        w2 = conv2.weight.detach().numpy()  # (32, 16, 3, 3) = [o, c, ky, kx]
+        matrix = torch.from_numpy(np.ascontiguousarray(w2.transpose(2, 3, 1, 0).reshape(144, 32)))
+        bias = conv2.bias.detach().numpy().copy()
+        every = (np.arange(_SIDE // 4)[:, None] * _GRID + np.arange(_SIDE // 4)).reshape(-1)
+        conv2_base = _conv2_rows(pooled, every, matrix, bias)
+        return cls(tap_table, pixel_major, pooled, matrix, bias, conv2_base)
 
     def pool1(self, images: np.ndarray) -> np.ndarray:
         """relu(maxpool(conv1(x − m) + b)) of (n, 224, 224, 3) uint8 images, as (n, 56, 56, 16)."""
+        return self._pool1_padded(images)[0][:, 1:_GRID - 1, 1:_GRID - 1]
+
+    def _pool1_padded(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Max-pool 1 (after its ReLU) of the images zero-padded by one block, (n, 58, 58, 16)
+        (conv2's input), and which blocks differ from an empty image's (n, 58, 58) bool."""
         if images.dtype != np.uint8 or images.shape[1:] != (_SIDE, _SIDE, 3):
             raise ValueError(f"expected (n, 224, 224, 3) uint8 images, got {images.shape} {images.dtype}")
         images = np.ascontiguousarray(images)
         n = len(images)
         out = np.empty((n, _BLOCKS, 16), np.float32)
         out[:] = self.base_pooled
+        touched = np.zeros((n, _GRID, _GRID), bool)
         occupied = (images[..., 0] | images[..., 1] | images[..., 2]) != 0
         counts = occupied.reshape(n, -1).sum(1)
         start = 0
@@ -283,19 +316,26 @@ class SparseInputNetwork:
             while stop < n and total + counts[stop] <= self.pixel_budget:
                 total += counts[stop]
                 stop += 1
-            self._add_pixels(images[start:stop], occupied[start:stop], out[start:stop])
+            self._add_pixels(images[start:stop], occupied[start:stop], out[start:stop], touched[start:stop])
             start = stop
-        return out.reshape(n, _GRID, _GRID, 16)[:, 1:_GRID - 1, 1:_GRID - 1]
+        out = out.reshape(n, _GRID, _GRID, 16)
+        _zero_margins(out)  # taps reach conv1 pixels −1 and 224, outside the image: not pooled
+        touched[:, [0, -1]] = False
+        touched[:, :, [0, -1]] = False
+        return out, touched
 
-    def _add_pixels(self, images: np.ndarray, occupied: np.ndarray, out: np.ndarray) -> None:
-        """Rewrite, in ``out`` (g, 58·58, 16), the blocks that the images' non-zero pixels reach."""
+    def _add_pixels(self, images: np.ndarray, occupied: np.ndarray, out: np.ndarray,
+                    touched_out: np.ndarray) -> None:
+        """Rewrite, in ``out`` (g, 58·58, 16), the blocks that the images' non-zero pixels reach
+        (marked in ``touched_out``, (g, 58, 58))."""
         g = len(images)
         flat = np.flatnonzero(occupied)
         if not len(flat):
             return
         image, pixel = np.divmod(flat, _SIDE * _SIDE)
         py, px = np.divmod(pixel, _SIDE)
-        padded = image * (_PAD * _PAD) + (py + 4) * _PAD + (px + 4)  # in the group's padded grids
+        local = (py + 4) * _PAD + (px + 4)  # in the image's padded grid
+        padded = image * (_PAD * _PAD) + local  # in the group's padded grids
         v0, v1, v2 = np.take(images.reshape(-1, 3), flat, axis=0).T.astype(np.intp, order="C")
         # Output pixels reached by some tap: the occupancy dilated by the 3×3 kernel; its blocks.
         reach = np.zeros((g, _PAD, _PAD), bool)
@@ -308,15 +348,16 @@ class SparseInputNetwork:
         reach |= wide
         rows4 = reach.view(np.uint32).reshape(g, _GRID, 4, _GRID) != 0  # any of 4 pixels in a row
         touched = rows4[:, :, 0] | rows4[:, :, 1] | rows4[:, :, 2] | rows4[:, :, 3]
+        touched_out[:] = touched
         blocks = np.flatnonzero(touched)
         n_blocks = len(blocks)
         slot = np.zeros(g * _BLOCKS, np.intp)
         slot[blocks] = np.arange(n_blocks)
         # acc holds the touched blocks pixel-major, (16 places in a block, block, channel), so that
-        # the pool's maxima run over contiguous halves; padded pixel → its row of acc:
-        row_of = np.take(slot, (np.arange(g) * _BLOCKS)[:, None] + _PIXEL_BLOCK)
-        row_of += _PIXEL_WITHIN * n_blocks
-        tap_rows = np.take(row_of.reshape(-1), padded[None] - _TAP_OFFSET[:, None])  # (9, P)
+        # the pool's maxima run over contiguous halves. Each tap's target pixel → its row of acc:
+        target = local[None] - _TAP_OFFSET[:, None]  # (9, P) in the image's padded grid
+        tap_rows = np.take(slot, (image * _BLOCKS)[None] + np.take(_PIXEL_BLOCK, target))
+        tap_rows += np.take(_PIXEL_WITHIN, target) * n_blocks
         acc = np.take(self.base_pixel_major, blocks % _BLOCKS, axis=1)  # base of the touched blocks
         rows = acc.reshape(-1, 16)
         rows_void = rows.view(_ROW).reshape(-1)  # one 16-float row as one item: a fast put
@@ -330,10 +371,65 @@ class SparseInputNetwork:
             np.put(rows_void, row, value.view(_ROW).reshape(-1))
         np.put(out.reshape(-1, 16).view(_ROW).reshape(-1), blocks, _pool_relu(acc).view(_ROW).reshape(-1))
 
+    def conv2_pool2(self, pool1: np.ndarray, touched: np.ndarray) -> np.ndarray:
+        """relu(maxpool(conv2(pool1) + b)) as (n, 14, 14, 32), from ``_pool1_padded``'s output."""
+        n = len(pool1)
+        side = _SIDE // 4
+        # Positions whose 3×3 patch (padded cells y…y+2, x…x+2) holds a changed block.
+        near = touched.copy()
+        near[:, :, 1:] |= touched[:, :, :-1]
+        near[:, :, :-1] |= touched[:, :, 1:]
+        wide = near.copy()
+        wide[:, 1:] |= near[:, :-1]
+        wide[:, :-1] |= near[:, 1:]
+        image, y, x = np.nonzero(wide[:, 1:_GRID - 1, 1:_GRID - 1])
+        out = np.empty((n, side * side, 32), np.float32)
+        out[:] = self.conv2_base
+        if len(image):
+            cells = image * _BLOCKS + y * _GRID + x  # each patch's top-left cell
+            values = _conv2_rows(pool1.reshape(-1, 16), cells, self.conv2_matrix, self.conv2_bias)
+            out.reshape(-1, 32)[image * (side * side) + y * side + x] = values
+        # Max-pool 2 as maxima of contiguous slices (max is exact in any order): over the 4 rows
+        # of each window, then over its 4 columns.
+        rows = out.reshape(n, side // 4, 4, side * 32)
+        r = [rows[:, :, i] for i in range(4)]
+        h = np.maximum(np.maximum(r[0], r[1]), np.maximum(r[2], r[3]))
+        c = [h.reshape(n, side // 4, side // 4, 4, 32)[:, :, :, i] for i in range(4)]
+        h = np.maximum(np.maximum(c[0], c[1]), np.maximum(c[2], c[3]))
+        np.maximum(h, np.float32(0), out=h)
+        h += np.float32(0)  # every zero +0 (a vector max may return either zero)
+        return h
+
     def __call__(self, images: np.ndarray) -> torch.Tensor:
         """pool2 features (n, 6272) of (n, 224, 224, 3) uint8 images, in torch's (C, H, W) order."""
-        x = torch.from_numpy(self.pool1(images)).permute(0, 3, 1, 2).contiguous()  # one copy
-        return self.tail(x).flatten(1)
+        pooled = self.conv2_pool2(*self._pool1_padded(images))
+        return torch.from_numpy(np.ascontiguousarray(pooled.transpose(0, 3, 1, 2))).flatten(1)
+
+
+def _zero_margins(grid: np.ndarray) -> None:
+    """Zero the outer ring of blocks of (n, 58, 58, c) grids, in place."""
+    grid[:, [0, -1]] = 0.0
+    grid[:, :, [0, -1]] = 0.0
+
+
+def _conv2_rows(cells_padded: np.ndarray, cells: np.ndarray, matrix: torch.Tensor,
+                bias: np.ndarray) -> np.ndarray:
+    """conv2 + bias at the positions whose 3×3 patches start at ``cells`` of the padded
+    (…·58·58, 16) max-pool-1 rows: (len(cells), 32), multiplied :data:`CONV2_ROWS` at a time."""
+    flat = cells_padded.reshape(-1, 16)
+    n = len(cells)
+    blocks = -(-n // CONV2_ROWS)
+    patches = np.zeros((blocks * CONV2_ROWS, 144), np.float32)
+    rows16 = np.ascontiguousarray(flat).view(_ROW).reshape(-1)  # a 16-float row as one item: a fast take
+    patches[:n] = np.take(rows16, cells[:, None] + _PATCH_OFFSET).view(np.float32).reshape(n, 144)
+    rows = torch.from_numpy(patches)
+    out = torch.empty(blocks * CONV2_ROWS, 32)
+    for b in range(blocks):
+        block = slice(b * CONV2_ROWS, (b + 1) * CONV2_ROWS)
+        torch.mm(rows[block], matrix, out=out[block])
+    values = out[:n].numpy()
+    values += bias  # element-wise, after the product (MKL's fused bias would round otherwise)
+    return values
 
 
 def _pool_relu(pixel_major: np.ndarray) -> np.ndarray:
@@ -375,10 +471,11 @@ def extract_features(model: LocalizationCNN, images: np.ndarray, layer: str = "p
     """Features of (n, 224, 224, 3) uint8 images from ``pool2`` (6272-d) or ``fc`` (n_classes).
 
     Pass ``network`` (from :func:`inference_network`, with the same ``sparse_input``) to reuse
-    it across calls. ``sparse_input=True`` evaluates conv1 over the non-zero pixels only
-    (:class:`SparseInputNetwork`): the same features to float rounding (not the dense path's
-    bits), bit for bit the same on every x86-64 CPU; about 3× faster on LiDAR 2.5D images
-    (5–10 % of the pixels non-zero), slower than the dense path beyond ~30 %.
+    it across calls. ``sparse_input=True`` evaluates conv1 over the non-zero pixels only and
+    conv2 where they reach (:class:`SparseInputNetwork`): the same features to float rounding
+    (not the dense path's bits), bit for bit the same on every x86-64 CPU and whatever the
+    batch; several times faster on LiDAR 2.5D images (1–10 % of the pixels non-zero), slower
+    than the dense path beyond ~30 %.
     """
     if layer not in FEATURE_LAYERS:
         raise ValueError(f"layer must be one of {FEATURE_LAYERS}, got {layer!r}")

@@ -69,7 +69,10 @@ class _BruteIndex:
             q = q_all[start:start + QUERY_ROWS]
             cross = (torch.tensor(q) @ self.rows.T).numpy()
             d2 = (q * q).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * cross
-            idx = np.argsort(d2, axis=1, kind="stable")[:, :self.k]
+            if self.k == 1:  # the first minimum: what the stable sort puts first, without sorting
+                idx = np.argmin(d2, axis=1)[:, None]
+            else:
+                idx = np.argsort(d2, axis=1, kind="stable")[:, :self.k]
             dist_out[start:start + len(q)] = np.sqrt(np.maximum(np.take_along_axis(d2, idx, axis=1), 0.0))
             idx_out[start:start + len(q)] = idx
         return dist_out, idx_out

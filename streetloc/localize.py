@@ -29,10 +29,12 @@ yaw then includes the turn.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -469,35 +471,59 @@ class QueryRegistration:
         return refine_pose(np.array([row["x"], row["y"]]), float(row["yaw"]), rel)
 
 
+def run_in_threads(fn: Callable[[Sequence], list], blocks: Sequence[Sequence], threads: int) -> list:
+    """``fn`` of each block, ``threads`` at a time, the results concatenated in block order.
+
+    For registrations: Open3D releases the interpreter lock while it registers, and each
+    registration runs on one thread of its own (``streetloc.refine``), so a registration's
+    result does not depend on what runs beside it (tests/test_pipeline.py: the ICP tables
+    with one thread and with two are the same bytes)."""
+    if threads <= 1 or len(blocks) <= 1:
+        return [r for block in blocks for r in fn(block)]
+    with ThreadPoolExecutor(threads) as pool:
+        return [r for part in pool.map(fn, blocks) for r in part]
+
+
+def contiguous_blocks(n: int, parts: int) -> list[range]:
+    """``0 … n−1`` cut into ``parts`` contiguous ranges of near-equal length (none empty)."""
+    edges = np.linspace(0, n, max(1, min(parts, n)) + 1).round().astype(int)
+    return [range(a, b) for a, b in itertools.pairwise(edges) if b > a]
+
+
 def refine_with_icp(table: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame,
                     q_raw: Path, spec: IcpSpec, targets_file: Path | None = None,
-                    reuse: bool = False, cloud: str = "lidar", sensors: dict | None = None) -> pd.DataFrame:
+                    reuse: bool = False, cloud: str = "lidar", sensors: dict | None = None,
+                    threads: int = 1) -> pd.DataFrame:
     """A mode's estimates refined by point-to-plane ICP of the query's ``cloud`` (its LiDAR
     scan, or its camera's depth cloud: :func:`query_cloud`) against the top-1 map scan,
     initialised from the match (turned round by 180° when the match was a turned view)
     (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`).
     A registration that fails :func:`streetloc.refine.plausible_registration` (or a cloud with
-    nothing to register) keeps the mode's own estimate (``icp_accepted`` 0)."""
+    nothing to register) keeps the mode's own estimate (``icp_accepted`` 0). The queries are
+    registered ``threads`` blocks at a time (the same table whatever ``threads``)."""
     out = table.copy()
     targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
-    registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors)
-    xs, ys, yaws, fitness, accepted = [], [], [], [], []
-    for qf, mf, turned, own in zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
-                                   table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()):
-        fit, keep = 0.0, False
-        result = registration.register(int(qf), int(mf), yaw_matrix(math.pi if turned else 0.0))
-        if result is not None:
-            rel, fit = result
-            keep = plausible_registration(rel, fit, spec)
-        if keep:
-            xy, yaw = registration.world_pose(int(mf), rel)
-        else:
-            xy, yaw = own[:2], float(own[2])
-        xs.append(float(xy[0]))
-        ys.append(float(xy[1]))
-        yaws.append(yaw)
-        fitness.append(fit)
-        accepted.append(int(keep))
+    rows = list(zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
+                    table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()))
+
+    def refine_block(block: range) -> list[tuple[float, float, float, float, int]]:
+        registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors)  # one per thread
+        refined = []
+        for qf, mf, turned, own in (rows[i] for i in block):
+            fit, keep = 0.0, False
+            result = registration.register(int(qf), int(mf), yaw_matrix(math.pi if turned else 0.0))
+            if result is not None:
+                rel, fit = result
+                keep = plausible_registration(rel, fit, spec)
+            if keep:
+                xy, yaw = registration.world_pose(int(mf), rel)
+            else:
+                xy, yaw = own[:2], float(own[2])
+            refined.append((float(xy[0]), float(xy[1]), yaw, fit, int(keep)))
+        return refined
+
+    refined = run_in_threads(refine_block, contiguous_blocks(len(rows), threads), threads)
+    xs, ys, yaws, fitness, accepted = (list(c) for c in zip(*refined)) if refined else ([],) * 5
     out["pred_x"], out["pred_y"], out["pred_yaw"] = xs, ys, yaws
     q_xy = table[["true_x", "true_y"]].to_numpy()
     out["error_m"] = np.linalg.norm(out[["pred_x", "pred_y"]].to_numpy() - q_xy, axis=1)
@@ -559,7 +585,8 @@ def localize_all(db: pd.DataFrame, db_raw: Path, db_images: Path, queries: pd.Da
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
             tables[name] = refine_with_icp(tables[mode.refines], db, db_raw, queries, q_raw,
-                                           icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors)
+                                           icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors,
+                                           p.icp_threads)
         else:
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():

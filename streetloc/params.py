@@ -289,6 +289,8 @@ class LocalizeParams(_Section):
     # Nearest database views (and distances) kept per query for the track stage. 1: the
     # filter's observation is "this view", the best measured (README, track).
     track_neighbours: int = Field(1, ge=1, le=10000)
+    # Threads registering the ICP modes' queries at once (the tables do not depend on it).
+    icp_threads: int = Field(2, ge=1, le=256)
 
 
 class TrackParams(_Section):
@@ -308,6 +310,8 @@ class TrackParams(_Section):
     icp_follow_step_m: float = Field(0.5, ge=0.0, le=5.0)
     # ... until it has disagreed with the filter's estimate for this many metres driven.
     icp_relocalize_m: float = Field(5.0, gt=0.0, le=100.0)
+    # Threads tracking the ICP modes' segments (street drives) at once (the tables do not depend on it).
+    icp_threads: int = Field(2, ge=1, le=256)
 
 
 class RobustnessParams(_Section):

@@ -21,7 +21,7 @@ the re-recorded or faulted sensors' frames and their images are written.
 The variants run ``robustness.workers`` at a time through the executor
 (:mod:`streetloc.executor`: local processes or a Dask cluster), the re-recorded ones
 first (they take longest); each variant runs wholly in one process, with
-single-process simulation and images and ``train.threads // workers`` torch
+single-process simulation, images and ICP and ``train.threads // workers`` torch
 threads. Results are merged by variant name, so the order the workers finish in does
 not matter; the torch thread count does (oneMKL's sums depend on it), and it follows
 from ``robustness.workers`` and ``train.threads``, both params, whatever the backend.
@@ -149,7 +149,9 @@ def run_robustness_sweep(params, raw_dir: Path, images_dir: Path, models_dir: Pa
     inner = params.model_copy(update={
         "sim": params.sim.model_copy(update={"workers": 1}),
         "images": params.images.model_copy(update={"workers": 1}),
-        "train": params.train.model_copy(update={"threads": max(1, params.train.threads // workers)})})
+        "train": params.train.model_copy(update={"threads": max(1, params.train.threads // workers)}),
+        "localize": params.localize.model_copy(update={"icp_threads": 1}),
+        "track": params.track.model_copy(update={"icp_threads": 1})})
     # Re-recorded variants first: they take longest, and the pool then ends evenly.
     order = sorted(params.robustness.variants, key=lambda v: "condition" not in variant_overrides(v))
     with open_executor(params.executor) as ex, atomic_dir(data_out) as tmp_data, \

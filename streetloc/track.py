@@ -53,6 +53,7 @@ class TrackSpec:
     icp_hold_m: float = 10.0
     icp_follow_step_m: float = 0.5
     icp_relocalize_m: float = 5.0
+    icp_threads: int = 1
 
 
 @dataclass(frozen=True)

@@ -23,15 +23,17 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
-from streetloc.icptrack import FOLLOWED, HELD, MATCH, FollowSpec, follow_drive
+from streetloc.icptrack import FOLLOWED, HELD, MATCH, FollowResult, FollowSpec, follow_drive
 from streetloc.io import InputError, atomic_dir, atomic_write_text, read_npz
 from streetloc.localize import (
     DISTANCE_MODES,
     ICP_TARGETS,
     MODES,
     QueryRegistration,
+    contiguous_blocks,
     map_icp_targets,
     result_table,
+    run_in_threads,
     trajectory_tum,
     wrap_angles,
 )
@@ -107,44 +109,58 @@ def tracked_icp_table(own: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
                       odometry: pd.DataFrame, cloud: str, sensors: dict, targets_file: Path | None,
                       reuse_targets: bool, spec: TrackSpec) -> pd.DataFrame:
     """A tracked ICP mode's table: the query's ``cloud`` registered along the drive
-    (:func:`streetloc.icptrack.follow_drive`) from the tracked table ``own``'s estimates."""
+    (:func:`streetloc.icptrack.follow_drive`) from the tracked table ``own``'s estimates.
+    A segment (a street's drive) starts afresh, so the segments are followed
+    ``spec.icp_threads`` groups at a time, with the same result as one after another."""
     icp = icp_spec(cloud)
     targets = map_icp_targets(db, db_raw, db["frame"].to_numpy(), icp, targets_file, reuse_targets)
-    registration = QueryRegistration(db, q_raw, icp, targets, cloud, sensors)
     map_frames = db["frame"].to_numpy()
     map_pose = db[["x", "y", "yaw"]].to_numpy(dtype=float)
     nearest_map = cKDTree(map_pose[:, :2])
     query_frames = queries["frame"].to_numpy()
-
-    def register_at(t: int, predicted: np.ndarray):
-        # Against the map scan nearest the prediction, from the prediction in that scan's frame.
-        i = int(nearest_map.query(predicted[:2])[1])
-        forward, left, turn = odometry_increment(*map_pose[i], *predicted)
-        init = yaw_matrix(turn)
-        init[0, 3], init[1, 3] = forward, left
-        result = registration.register(int(query_frames[t]), int(map_frames[i]), init)
-        if result is None:
-            return None
-        xy, yaw = registration.world_pose(int(map_frames[i]), result[0])
-        return np.array([xy[0], xy[1], yaw]), result[1]
-
     top_frame, top_turned = own["top1_frame"].to_numpy(), own["top1_turned"].to_numpy()
-
-    def register_match(t: int):
-        mf = int(top_frame[t])
-        init = yaw_matrix(math.pi if top_turned[t] else 0.0)
-        result = registration.register(int(query_frames[t]), mf, init)
-        if result is None:
-            return None
-        xy, yaw = registration.world_pose(mf, result[0])
-        return np.array([xy[0], xy[1], yaw]), result[1], plausible_registration(result[0], result[1], icp)
-
+    segments = odometry["segment"].to_numpy()
+    odom = odometry[["odom_x", "odom_y", "odom_yaw"]].to_numpy(dtype=float)
+    own_pose = own[["pred_x", "pred_y", "pred_yaw"]].to_numpy(dtype=float)
     follow = FollowSpec(spec.icp_hold_m, spec.icp_follow_step_m, spec.icp_relocalize_m, icp.max_correction_m,
                         icp.min_fitness)
-    res = follow_drive(odometry["segment"].to_numpy(),
-                       odometry[["odom_x", "odom_y", "odom_yaw"]].to_numpy(dtype=float),
-                       own[["pred_x", "pred_y", "pred_yaw"]].to_numpy(dtype=float), register_at,
-                       register_match, follow)
+
+    def follow_frames(frames: range) -> list[FollowResult]:
+        """``follow_drive`` over frames that start a segment and end one."""
+        registration = QueryRegistration(db, q_raw, icp, targets, cloud, sensors)  # one per thread
+        first = frames.start
+
+        def register_at(t: int, predicted: np.ndarray):
+            # Against the map scan nearest the prediction, from the prediction in that scan's frame.
+            i = int(nearest_map.query(predicted[:2])[1])
+            forward, left, turn = odometry_increment(*map_pose[i], *predicted)
+            init = yaw_matrix(turn)
+            init[0, 3], init[1, 3] = forward, left
+            result = registration.register(int(query_frames[first + t]), int(map_frames[i]), init)
+            if result is None:
+                return None
+            xy, yaw = registration.world_pose(int(map_frames[i]), result[0])
+            return np.array([xy[0], xy[1], yaw]), result[1]
+
+        def register_match(t: int):
+            mf = int(top_frame[first + t])
+            init = yaw_matrix(math.pi if top_turned[first + t] else 0.0)
+            result = registration.register(int(query_frames[first + t]), mf, init)
+            if result is None:
+                return None
+            xy, yaw = registration.world_pose(mf, result[0])
+            return np.array([xy[0], xy[1], yaw]), result[1], plausible_registration(result[0], result[1], icp)
+
+        part = slice(frames.start, frames.stop)
+        return [follow_drive(segments[part], odom[part], own_pose[part], register_at, register_match, follow)]
+
+    starts = np.flatnonzero(np.r_[True, segments[1:] != segments[:-1]])
+    edges = np.r_[starts, len(segments)]
+    groups = [range(int(edges[b.start]), int(edges[b.stop]))
+              for b in contiguous_blocks(len(starts), spec.icp_threads)]
+    parts = run_in_threads(follow_frames, groups, spec.icp_threads)
+    res = FollowResult(*(np.concatenate([getattr(r, f) for r in parts]) if parts else
+                         np.zeros((0, 3) if f == "pose" else 0) for f in ("pose", "fitness", "source")))
     out = own.copy()
     out["pred_x"], out["pred_y"], out["pred_yaw"] = res.pose[:, 0], res.pose[:, 1], res.pose[:, 2]
     out["error_m"] = np.linalg.norm(res.pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)

@@ -128,6 +128,29 @@ def test_grouping_of_images_does_not_change_the_bytes(model):
     np.testing.assert_allclose(ref, extract_features(model, few), rtol=1e-4, atol=1e-5)
 
 
+def test_conv2_recomputes_only_what_an_empty_image_would_not_give(model, images):
+    """conv2 multiplied at every position gives the bytes of the path that multiplies only the
+    positions near a changed max-pool-1 block (the rest from ``conv2_base``); and a position's
+    row does not depend on which rows share its GEMM block."""
+    from streetloc.cnn import CONV2_ROWS, _conv2_rows
+
+    net = inference_network(model, sparse_input=True)
+    pool1, touched = net._pool1_padded(images)
+    assert 0 < touched[:5].mean() < 0.9 and not touched[5].any() and touched[6, 1:-1, 1:-1].all()
+    every = np.zeros_like(touched)
+    every[:, 1:-1, 1:-1] = True
+    sparse = net.conv2_pool2(pool1, touched)
+    assert sparse.tobytes() == net.conv2_pool2(pool1, every).tobytes()
+    cells = np.flatnonzero(every[:3, 1:-1, 1:-1].reshape(3, -1).any(0))  # image 0's positions
+    cells = (cells // 56) * 58 + cells % 56
+    rows = _conv2_rows(pool1, cells, net.conv2_matrix, net.conv2_bias)
+    order = np.random.default_rng(0).permutation(len(cells))[: 3 * CONV2_ROWS + 5]
+    shuffled = _conv2_rows(pool1, cells[order], net.conv2_matrix, net.conv2_bias)
+    assert shuffled.tobytes() == rows[order].tobytes()
+    empty = net.conv2_pool2(*net._pool1_padded(np.zeros((1, 224, 224, 3), np.uint8)))
+    np.testing.assert_array_equal(sparse[5], empty[0])
+
+
 def test_network_kind_must_match_sparse_input(model, images):
     with pytest.raises(ValueError, match="sparse_input"):
         extract_features(model, images[:1], network=inference_network(model), sparse_input=True)

@@ -263,6 +263,43 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
         pd.testing.assert_frame_equal(pd.read_csv(io.StringIO(written)), saved)
 
 
+def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
+    """``localize.icp_threads`` and ``track.icp_threads`` change how many registrations run at
+    once, not their results: one thread and three give the tables the stages wrote with two."""
+    from streetloc.localize import ICP_TARGETS, MODES, localize_all, refine_with_icp
+    from streetloc.params import load_params
+    from streetloc.refine import icp_spec
+    from streetloc.track import TrackSpec
+    from streetloc.tracking import read_neighbours, track_all
+    from streetloc.train import read_index
+
+    p = load_params(clone / "params.yaml")
+    assert p.localize.icp_threads == p.track.icp_threads == 2
+    images, raw = clone / "data" / "images", clone / "data" / "raw"
+    db, queries = read_index(images, "map"), read_index(images, "query")
+    sensors = json.loads((raw / "map" / "sensors.json").read_text())
+    targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
+    tables = localize_all(db, raw / "map", images / "map", queries, raw / "query", images / "query",
+                          clone / "models", "drives", p.localize, sensors, modes=("lidar", "depth25d"))
+    for name in ("lidar_icp", "depth25d_icp"):
+        mode = MODES[name]
+        saved = (clone / "reports" / "queries" / f"drives_{name}.csv").read_text()
+        for threads in (1, 3):
+            table = refine_with_icp(tables[mode.refines], db, raw / "map", queries, raw / "query",
+                                    icp_spec(mode.cloud), targets, True, mode.cloud, sensors, threads)
+            assert table.to_csv(index=False, float_format="%.6f") == saved, (name, threads)
+    near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
+                               db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
+    poses = pd.read_csv(raw / "query" / "poses.csv")
+    assert poses["segment"].nunique() >= 2  # the threads get segments of their own
+    for threads in (1, 3):
+        spec = TrackSpec(**{**p.track.model_dump(), "icp_threads": threads})
+        tracked = track_all(db, queries, poses, near, spec, raw / "map", raw / "query", sensors, targets)
+        for name in ("lidar_icp", "depth25d_icp"):
+            saved = (clone / "reports" / "tracked" / f"{name}.csv").read_text()
+            assert tracked[name].to_csv(index=False, float_format="%.6f") == saved, (name, threads)
+
+
 def test_trajectories_share_the_query_timestamps(clone: Path):
     import numpy as np
 
