@@ -3,7 +3,8 @@
 Latency of one query against the full map database, every mode side by side
 in one run (CNN features + K-NN, raw pixels + K-NN, Scan Context descriptor +
 ring-key search + column shifts, and the `lidar` mode plus ICP), one torch and
-BLAS thread, p50 and p95 over ``--queries`` queries (needs ``dvc repro train``):
+BLAS thread, p50 and p95 over ``--queries`` queries; then the `lidar` and `scancontext`
+queries again, taking turns query by query (needs ``dvc repro train``):
 
     python benchmarks/bench_localize.py [--queries 200]
 """
@@ -52,7 +53,7 @@ def main() -> None:
     height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     sc_spec = ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"])
     q_scans = [read_pcd(Path(f"data/raw/query/lidar/{int(f):06d}.pcd")) for f in q_rows["frame"]]
-    cnn_lidar = None
+    cnn_lidar = sc_query = None
     for name, mode in MODES.items():
         times = []
         if mode.kind == "oracle":
@@ -67,6 +68,7 @@ def main() -> None:
             db_scans = [read_pcd(Path(f"data/raw/map/lidar/{int(f):06d}.pcd")) for f in db["frame"]]
             sc_index = ScanContextIndex(np.stack([scan_context(pts, height, sc_spec) for pts in db_scans]),
                                         sc_spec)
+            sc_query = sc_index
             for pts in q_scans:
                 t0 = time.perf_counter()
                 sc_index.query(scan_context(pts, height, sc_spec))
@@ -128,6 +130,29 @@ def main() -> None:
         print(f"  {name:<9s} p50 {np.percentile(ms, 50):7.2f} ms   p95 {np.percentile(ms, 95):7.2f} ms")
     print(f"  (lidar_icp: ICP alone p50 {np.percentile(np.array(icp_only) * 1000, 50):.2f} ms)")
     print("  goal: p50 <= 5 ms")
+    if cnn_lidar is not None and sc_query is not None:
+        # The CNN query against Scan Context's, taking turns query by query (drift in the
+        # machine's speed then falls on both alike), three rounds.
+        index, net, model, q_imgs = cnn_lidar
+        streets = np.tile(db["street"].to_numpy(), len(index.data) // len(db))
+        xy = np.tile(db[["x", "y"]].to_numpy(), (len(index.data) // len(db), 1))
+        pair: dict[str, list[float]] = {"lidar": [], "scancontext": []}
+        for _ in range(3):
+            for i, pts in enumerate(q_scans):
+                t0 = time.perf_counter()
+                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net,
+                                     sparse_input=True)
+                d, idx = query_index(index, f)
+                vote_and_position(d, idx, streets, xy, classes)
+                t1 = time.perf_counter()
+                sc_query.query(scan_context(pts, height, sc_spec))
+                t2 = time.perf_counter()
+                pair["lidar"].append(t1 - t0)
+                pair["scancontext"].append(t2 - t1)
+        med = {k: float(np.median(v)) * 1000 for k, v in pair.items()}
+        print(f"  taking turns, {len(pair['lidar'])} queries each: lidar p50 {med['lidar']:.2f} ms, "
+              f"scancontext p50 {med['scancontext']:.2f} ms, lidar / scancontext "
+              f"{med['lidar'] / med['scancontext']:.2f} (goal <= 1)")
 
 
 if __name__ == "__main__":

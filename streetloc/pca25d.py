@@ -77,16 +77,23 @@ def principal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (eq. 1), Eᵀ C E = Λ (eq. 2). Returns the eigenvalues in decreasing order
     and the unit eigenvectors as the rows of a 3×3 matrix, in the same order.
     """
-    xi = points - points.mean(axis=0)
-    x, y, z = xi[:, 0], xi[:, 1], xi[:, 2]
-    m = points.shape[0]
-    # C entry by entry (element-wise products, fixed-order sums) and the closed-form
-    # eigen-decomposition: LAPACK's eigh and BLAS products differ by CPU.
-    entries = [float(np.sum(u * v)) / m for u, v in ((x, x), (y, y), (z, z), (x, y), (x, z), (y, z))]
+    _, entries = _covariance(points)
     (l1, l2, l3), e3 = _eigen3(*entries)
     e1 = _eigenvector(*entries, l1)
     e3, e1 = np.array([float(c) for c in e3]), np.array([float(c) for c in e1])
     return np.array([float(l1), float(l2), float(l3)]), np.stack([e1, np.cross(e3, e1), e3])
+
+
+def _covariance(points: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    """The points' mean and the six entries of C (eq. 1): C00, C11, C22, C01, C02, C12.
+
+    Entry by entry (element-wise products, fixed-order sums) for the closed-form
+    eigen-decomposition: LAPACK's eigh and BLAS products differ by CPU."""
+    mean = points.mean(axis=0)
+    xi = points - mean
+    x, y, z = xi[:, 0], xi[:, 1], xi[:, 2]
+    m = points.shape[0]
+    return mean, [float(np.sum(u * v)) / m for u, v in ((x, x), (y, y), (z, z), (x, y), (x, z), (y, z))]
 
 
 def _orient_by_third_moment(axes: np.ndarray, centred: np.ndarray) -> np.ndarray:
@@ -116,9 +123,10 @@ def fit_ground(points: np.ndarray, g: GroundSpec) -> tuple[np.ndarray, float]:
         near = points[np.abs(exactmath.matmul(points, normal) + offset) < band]
         if len(near) < 10:
             break
-        _, axes = principal_axes(near)
-        n = axes[2] if axes[2, 2] > 0 else -axes[2]
-        normal, offset = n, -exactmath.dot(near.mean(axis=0), n)
+        mean, entries = _covariance(near)
+        e3 = np.array([float(c) for c in _eigen3(*entries)[1]])  # principal_axes' third axis
+        n = e3 if e3[2] > 0 else -e3
+        normal, offset = n, -exactmath.dot(mean, n)
     return normal, offset
 
 
@@ -300,11 +308,13 @@ def rasterise(uv: np.ndarray, height: np.ndarray, ranges: np.ndarray, r: RasterS
     np.maximum.at(top, flat, np.clip(h / r.height_max_m, 0.0, 1.0) * 254.0 + 1.0)
     count = np.bincount(flat, minlength=n * n)
     range_sum = np.bincount(flat, weights=rg, minlength=n * n)
-    mean_range = np.divide(range_sum, count, out=np.zeros(n * n), where=count > 0)
+    # The channels of the pixels with points only (a few % of the image); the rest stay 0.
+    hit = np.flatnonzero(count)
+    hits = count[hit]
     img = np.zeros((n * n, 3), np.uint8)
-    img[:, 0] = np.rint(top)
-    img[:, 1] = np.rint(np.minimum(count, r.density_max) * (255.0 / r.density_max))
-    img[:, 2] = np.where(count > 0, np.rint(np.clip(mean_range / r.range_max_m, 0, 1) * 254.0 + 1.0), 0)
+    img[hit, 0] = np.rint(top[hit])
+    img[hit, 1] = np.rint(np.minimum(hits, r.density_max) * (255.0 / r.density_max))
+    img[hit, 2] = np.rint(np.clip(range_sum[hit] / hits / r.range_max_m, 0, 1) * 254.0 + 1.0)
     return img.reshape(n, n, 3)
 
 
