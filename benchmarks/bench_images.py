@@ -3,14 +3,22 @@
 Per-frame time of each transform on one core, medians over recorded frames of
 the map drive (``data/raw/map`` must exist: run ``dvc repro simulate``):
 
-    python benchmarks/bench_images.py [--frames 100]
+    python benchmarks/bench_images.py [--frames 100] [--against REV]
+
+``--against REV`` then times the LiDAR scan → 2.5D image (noise filter off and on) of
+this checkout's ``streetloc/pca25d.py`` against git revision REV's, frame by frame
+taking turns, and checks that both give the same bytes.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +35,7 @@ def main() -> None:
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--raw", default="data/raw/map")
     ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--against", metavar="REV", help="a git revision whose pca25d.py to time side by side")
     args = ap.parse_args()
     raw = Path(args.raw)
     s = image_specs(load_params(args.params).images, json.loads((raw / "sensors.json").read_text()))
@@ -65,6 +74,8 @@ def main() -> None:
         if fn is None:
             continue
         times = []
+        for p, rgb, d in frames[:5]:  # warm-up, not timed: the first calls pay for numpy's set-up
+            fn(p, rgb, d)
         for p, rgb, d in frames:
             t0 = time.perf_counter()
             fn(p, rgb, d)
@@ -79,6 +90,46 @@ def main() -> None:
     for name in cases:
         print(f"  {name:<48s} {medians[name]:7.2f} ms")
     print("  goals: scan -> 2.5D <= 2 ms, fusion <= 2 ms")
+    if args.against:
+        against_revision(args.against, [p for p, _, _ in frames], s)
+
+
+def _module_at(rev: str, name: str):
+    """``streetloc/pca25d.py`` as of git revision ``rev``, imported under ``name``."""
+    source = subprocess.run(["git", "show", f"{rev}:streetloc/pca25d.py"], capture_output=True, text=True,
+                            check=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="bench_images_")) / f"{name}.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def against_revision(rev: str, scans: list, s) -> None:
+    """The LiDAR 2.5D image of this checkout against ``rev``'s, frame by frame taking turns."""
+    import streetloc.pca25d as here
+
+    old = _module_at(rev, "pca25d_at_rev")
+    print(f"LiDAR scan -> 2.5D, this checkout against {rev}, taking turns, median ms per frame:")
+    for noise_on in (False, True):
+        times: dict[str, list[float]] = {"here": [], rev: []}
+        same = True
+        for points in scans:
+            images = {}
+            for key, mod in (("here", here), (rev, old)):
+                noise = mod.NoiseSpec(**vars(s.noise)) if noise_on else mod.NoiseSpec(enabled=False)
+                kw = dict(ground=mod.GroundSpec(**vars(s.ground)), beams=mod.BeamPattern(**vars(s.beams)),
+                          noise=noise, raster=mod.RasterSpec(**vars(s.raster)))
+                t0 = time.perf_counter()
+                images[key] = mod.lidar_to_25d_image(points, s.axes, **kw)
+                times[key].append(time.perf_counter() - t0)
+            same &= images["here"].tobytes() == images[rev].tobytes()
+        med = {k: statistics.median(v) * 1000 for k, v in times.items()}
+        print(f"  noise filter {'on ' if noise_on else 'off'}: {rev} {med[rev]:.2f} ms, this checkout "
+              f"{med['here']:.2f} ms ({med[rev] / med['here']:.2f}x); same bytes on all "
+              f"{len(scans)} frames: {same}")
 
 
 if __name__ == "__main__":
