@@ -183,8 +183,9 @@ def _turned_database(db: pd.DataFrame, blocks: list[Block]) -> tuple:
             turned)
 
 
-# Image kinds that are mostly empty (2.5D rasters of points: ~5-10 % of pixels occupied),
-# whose features the CNN's first convolution computes over the occupied pixels only.
+# Image kinds that are mostly empty (2.5D rasters of points: 0.1-2 % of the pixels occupied),
+# whose features the CNN computes over the occupied pixels and where they reach only
+# (streetloc.cnn.SparseInputNetwork).
 SPARSE_KINDS = frozenset({"lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "depth25d",
                           "depth25d_dense"})
 
