@@ -478,7 +478,7 @@ def run_in_threads(fn: Callable[[Sequence], list], blocks: Sequence[Sequence], t
     For registrations: Open3D releases the interpreter lock while it registers, and each
     registration runs on one thread of its own (``streetloc.refine``), so a registration's
     result does not depend on what runs beside it (tests/test_pipeline.py: the ICP tables
-    with one thread and with two are the same bytes)."""
+    with one, two and three threads are the same bytes)."""
     if threads <= 1 or len(blocks) <= 1:
         return [r for block in blocks for r in fn(block)]
     with ThreadPoolExecutor(threads) as pool:
