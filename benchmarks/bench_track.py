@@ -6,8 +6,8 @@ drive's frames:
 * one filter update (motion + observation + estimate) of ``streetloc.track`` over the
   map's views, from the saved ``depth25d`` neighbours;
 * the camera-only query end to end, as a robot with only the RGB-D camera runs it per
-  frame: its depth image → beam-sampled depth-2.5D image → CNN features (sparse first
-  convolution) → PCA projection and K-NN over the map index → the filter update.
+  frame: its depth image → beam-sampled depth-2.5D image → CNN features (sparse
+  convolutions) → PCA projection and K-NN over the map index → the filter update.
 
     python benchmarks/bench_track.py [--queries 200]
 """
