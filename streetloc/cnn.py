@@ -338,14 +338,9 @@ class SparseInputNetwork:
         padded = image * (_PAD * _PAD) + local  # in the group's padded grids
         v0, v1, v2 = np.take(images.reshape(-1, 3), flat, axis=0).T.astype(np.intp, order="C")
         # Output pixels reached by some tap: the occupancy dilated by the 3×3 kernel; its blocks.
-        reach = np.zeros((g, _PAD, _PAD), bool)
-        reach.reshape(-1)[padded] = True
-        wide = reach.copy()
-        wide[:, :, 1:] |= reach[:, :, :-1]
-        wide[:, :, :-1] |= reach[:, :, 1:]
-        reach[:, 1:] |= wide[:, :-1]
-        reach[:, :-1] |= wide[:, 1:]
-        reach |= wide
+        occupied_padded = np.zeros((g, _PAD, _PAD), bool)
+        occupied_padded.reshape(-1)[padded] = True
+        reach = _dilate_3x3(occupied_padded)
         rows4 = reach.view(np.uint32).reshape(g, _GRID, 4, _GRID) != 0  # any of 4 pixels in a row
         touched = rows4[:, :, 0] | rows4[:, :, 1] | rows4[:, :, 2] | rows4[:, :, 3]
         touched_out[:] = touched
@@ -376,13 +371,7 @@ class SparseInputNetwork:
         n = len(pool1)
         side = _SIDE // 4
         # Positions whose 3×3 patch (padded cells y…y+2, x…x+2) holds a changed block.
-        near = touched.copy()
-        near[:, :, 1:] |= touched[:, :, :-1]
-        near[:, :, :-1] |= touched[:, :, 1:]
-        wide = near.copy()
-        wide[:, 1:] |= near[:, :-1]
-        wide[:, :-1] |= near[:, 1:]
-        image, y, x = np.nonzero(wide[:, 1:_GRID - 1, 1:_GRID - 1])
+        image, y, x = np.nonzero(_dilate_3x3(touched)[:, 1:_GRID - 1, 1:_GRID - 1])
         out = np.empty((n, side * side, 32), np.float32)
         out[:] = self.conv2_base
         if len(image):
@@ -404,6 +393,17 @@ class SparseInputNetwork:
         """pool2 features (n, 6272) of (n, 224, 224, 3) uint8 images, in torch's (C, H, W) order."""
         pooled = self.conv2_pool2(*self._pool1_padded(images))
         return torch.from_numpy(np.ascontiguousarray(pooled.transpose(0, 3, 1, 2))).flatten(1)
+
+
+def _dilate_3x3(mask: np.ndarray) -> np.ndarray:
+    """(…, h, w) bool masks dilated by a 3×3 square (no wrap-around), as a new array."""
+    wide = mask.copy()
+    wide[..., 1:] |= mask[..., :-1]
+    wide[..., :-1] |= mask[..., 1:]
+    out = wide.copy()
+    out[..., 1:, :] |= wide[..., :-1, :]
+    out[..., :-1, :] |= wide[..., 1:, :]
+    return out
 
 
 def _zero_margins(grid: np.ndarray) -> None:

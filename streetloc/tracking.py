@@ -158,9 +158,9 @@ def tracked_icp_table(own: pd.DataFrame, db: pd.DataFrame, db_raw: Path, queries
     edges = np.r_[starts, len(segments)]
     groups = [range(int(edges[b.start]), int(edges[b.stop]))
               for b in contiguous_blocks(len(starts), spec.icp_threads)]
-    parts = run_in_threads(follow_frames, groups, spec.icp_threads)
-    res = FollowResult(*(np.concatenate([getattr(r, f) for r in parts]) if parts else
-                         np.zeros((0, 3) if f == "pose" else 0) for f in ("pose", "fitness", "source")))
+    parts = run_in_threads(follow_frames, groups, spec.icp_threads)  # never empty: one group at least
+    res = FollowResult(*(np.concatenate([getattr(r, field) for r in parts])
+                         for field in ("pose", "fitness", "source")))
     out = own.copy()
     out["pred_x"], out["pred_y"], out["pred_yaw"] = res.pose[:, 0], res.pose[:, 1], res.pose[:, 2]
     out["error_m"] = np.linalg.norm(res.pose[:, :2] - out[["true_x", "true_y"]].to_numpy(), axis=1)
