@@ -4,25 +4,36 @@ stages:
     deps:
     - stages/simulate.py
     - streetloc/__init__.py
-    - streetloc/conditions.py
-    - streetloc/controller.py
-    - streetloc/drive.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/executor.py
-    - streetloc/faults.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/logs.py
-    - streetloc/odometry.py
-    - streetloc/params.py
-    - streetloc/plots.py
-    - streetloc/robot.py
-    - streetloc/sensors.py
-    - streetloc/simulate.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/executor.py
+    - streetloc/core/figures.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/simulate.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
+    - streetloc/sensor_models/camera_condition.py
+    - streetloc/sensor_models/faults.py
+    - streetloc/sensor_models/intensity.py
+    - streetloc/sensor_models/lidar_condition.py
+    - streetloc/sensor_models/weather.py
+    - streetloc/sim/__init__.py
+    - streetloc/sim/controller.py
+    - streetloc/sim/drive.py
+    - streetloc/sim/figures.py
+    - streetloc/sim/odometry.py
+    - streetloc/sim/recording.py
+    - streetloc/sim/robot.py
+    - streetloc/sim/sensors.py
+    - streetloc/sim/world.py
     params:
     - world
     - robot
@@ -46,24 +57,31 @@ stages:
     - stages/images.py
     - data/raw
     - streetloc/__init__.py
-    - streetloc/conditions.py
-    - streetloc/depth25d.py
-    - streetloc/dror.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/executor.py
-    - streetloc/ihs.py
-    - streetloc/images.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/logs.py
-    - streetloc/params.py
-    - streetloc/pca25d.py
-    - streetloc/plots.py
-    - streetloc/sensors.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/executor.py
+    - streetloc/core/figures.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/figures.py
+    - streetloc/imaging/frames.py
+    - streetloc/imaging/ihs.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/images.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
+    - streetloc/sensor_models/weather.py
     params:
     - images
     - executor
@@ -77,22 +95,27 @@ stages:
     - stages/train.py
     - data/images
     - streetloc/__init__.py
-    - streetloc/cnn.py
-    - streetloc/conditions.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/exacttorch.py
-    - streetloc/executor.py
-    - streetloc/imagestore.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/logs.py
-    - streetloc/microbatch.py
-    - streetloc/params.py
-    - streetloc/protocols.py
-    - streetloc/train.py
-    - streetloc/variants.py
-    - streetloc/weather.py
+    - streetloc/cnn/__init__.py
+    - streetloc/cnn/microbatch.py
+    - streetloc/cnn/network.py
+    - streetloc/cnn/training.py
+    - streetloc/cnn/training_images.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/executor.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exacttorch.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/image_files.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/train.py
     params:
     - train
     - executor
@@ -108,34 +131,41 @@ stages:
     - data/images
     - models
     - streetloc/__init__.py
-    - streetloc/cnn.py
-    - streetloc/conditions.py
-    - streetloc/depth25d.py
-    - streetloc/dror.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/exacttorch.py
-    - streetloc/executor.py
-    - streetloc/ihs.py
-    - streetloc/images.py
-    - streetloc/imagestore.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/knn.py
-    - streetloc/localize.py
-    - streetloc/logs.py
-    - streetloc/microbatch.py
-    - streetloc/params.py
-    - streetloc/pca25d.py
-    - streetloc/plots.py
-    - streetloc/protocols.py
-    - streetloc/refine.py
-    - streetloc/scancontext.py
-    - streetloc/sensors.py
-    - streetloc/train.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/cnn/__init__.py
+    - streetloc/cnn/microbatch.py
+    - streetloc/cnn/network.py
+    - streetloc/cnn/training.py
+    - streetloc/cnn/training_images.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/exact/exacttorch.py
+    - streetloc/icp/__init__.py
+    - streetloc/icp/query_icp.py
+    - streetloc/icp/registration.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/image_files.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/localize.py
+    - streetloc/place/__init__.py
+    - streetloc/place/knn.py
+    - streetloc/place/localizer.py
+    - streetloc/place/modes.py
+    - streetloc/place/scancontext.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
     params:
     - localize
     - train.seed
@@ -157,38 +187,47 @@ stages:
     - data/neighbours
     - data/features
     - streetloc/__init__.py
-    - streetloc/cnn.py
-    - streetloc/conditions.py
-    - streetloc/depth25d.py
-    - streetloc/dror.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/exacttorch.py
-    - streetloc/executor.py
-    - streetloc/icptrack.py
-    - streetloc/ihs.py
-    - streetloc/images.py
-    - streetloc/imagestore.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/knn.py
-    - streetloc/localize.py
-    - streetloc/logs.py
-    - streetloc/microbatch.py
-    - streetloc/odometry.py
-    - streetloc/params.py
-    - streetloc/pca25d.py
-    - streetloc/plots.py
-    - streetloc/protocols.py
-    - streetloc/refine.py
-    - streetloc/scancontext.py
-    - streetloc/sensors.py
-    - streetloc/track.py
-    - streetloc/tracking.py
-    - streetloc/train.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/cnn/__init__.py
+    - streetloc/cnn/microbatch.py
+    - streetloc/cnn/network.py
+    - streetloc/cnn/training.py
+    - streetloc/cnn/training_images.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/exact/exacttorch.py
+    - streetloc/icp/__init__.py
+    - streetloc/icp/query_icp.py
+    - streetloc/icp/registration.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/image_files.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/track.py
+    - streetloc/place/__init__.py
+    - streetloc/place/knn.py
+    - streetloc/place/localizer.py
+    - streetloc/place/modes.py
+    - streetloc/place/scancontext.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
+    - streetloc/sim/__init__.py
+    - streetloc/sim/odometry.py
+    - streetloc/tracking/__init__.py
+    - streetloc/tracking/bayes_filter.py
+    - streetloc/tracking/drive_tracking.py
+    - streetloc/tracking/icp_follow.py
     params:
     - track
     outs:
@@ -203,38 +242,34 @@ stages:
     - reports/queries
     - reports/tracked
     - streetloc/__init__.py
-    - streetloc/cnn.py
-    - streetloc/conditions.py
-    - streetloc/depth25d.py
-    - streetloc/dror.py
-    - streetloc/entry.py
-    - streetloc/evaluate.py
-    - streetloc/exactmath.py
-    - streetloc/exacttorch.py
-    - streetloc/executor.py
-    - streetloc/ihs.py
-    - streetloc/images.py
-    - streetloc/imagestore.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/knn.py
-    - streetloc/localize.py
-    - streetloc/logs.py
-    - streetloc/metrics.py
-    - streetloc/microbatch.py
-    - streetloc/odometry.py
-    - streetloc/params.py
-    - streetloc/pca25d.py
-    - streetloc/plots.py
-    - streetloc/protocols.py
-    - streetloc/refine.py
-    - streetloc/scancontext.py
-    - streetloc/sensors.py
-    - streetloc/track.py
-    - streetloc/train.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/figures.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/evaluation/__init__.py
+    - streetloc/evaluation/metrics.py
+    - streetloc/evaluation/plots.py
+    - streetloc/evaluation/tables.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/kinds.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/evaluate.py
+    - streetloc/place/__init__.py
+    - streetloc/place/modes.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/intensity.py
+    - streetloc/sim/__init__.py
+    - streetloc/sim/figures.py
+    - streetloc/sim/odometry.py
+    - streetloc/sim/world.py
+    - streetloc/tracking/__init__.py
+    - streetloc/tracking/bayes_filter.py
     params:
     - world
     outs:
@@ -257,46 +292,64 @@ stages:
     - reports/tracked
     - models
     - streetloc/__init__.py
-    - streetloc/cnn.py
-    - streetloc/conditions.py
-    - streetloc/controller.py
-    - streetloc/depth25d.py
-    - streetloc/drive.py
-    - streetloc/dror.py
-    - streetloc/entry.py
-    - streetloc/evaluate.py
-    - streetloc/exactmath.py
-    - streetloc/exacttorch.py
-    - streetloc/executor.py
-    - streetloc/faults.py
-    - streetloc/icptrack.py
-    - streetloc/ihs.py
-    - streetloc/images.py
-    - streetloc/imagestore.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/knn.py
-    - streetloc/localize.py
-    - streetloc/logs.py
-    - streetloc/metrics.py
-    - streetloc/microbatch.py
-    - streetloc/odometry.py
-    - streetloc/params.py
-    - streetloc/pca25d.py
-    - streetloc/plots.py
-    - streetloc/protocols.py
-    - streetloc/refine.py
-    - streetloc/robot.py
-    - streetloc/robustness.py
-    - streetloc/scancontext.py
-    - streetloc/sensors.py
-    - streetloc/simulate.py
-    - streetloc/track.py
-    - streetloc/tracking.py
-    - streetloc/train.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/cnn/__init__.py
+    - streetloc/cnn/microbatch.py
+    - streetloc/cnn/network.py
+    - streetloc/cnn/training.py
+    - streetloc/cnn/training_images.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/executor.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/evaluation/__init__.py
+    - streetloc/evaluation/metrics.py
+    - streetloc/evaluation/tables.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/exact/exacttorch.py
+    - streetloc/icp/__init__.py
+    - streetloc/icp/query_icp.py
+    - streetloc/icp/registration.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/frames.py
+    - streetloc/imaging/ihs.py
+    - streetloc/imaging/image_files.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/robustness.py
+    - streetloc/place/__init__.py
+    - streetloc/place/knn.py
+    - streetloc/place/localizer.py
+    - streetloc/place/modes.py
+    - streetloc/place/scancontext.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
+    - streetloc/sensor_models/camera_condition.py
+    - streetloc/sensor_models/faults.py
+    - streetloc/sensor_models/intensity.py
+    - streetloc/sensor_models/lidar_condition.py
+    - streetloc/sensor_models/weather.py
+    - streetloc/sim/__init__.py
+    - streetloc/sim/controller.py
+    - streetloc/sim/drive.py
+    - streetloc/sim/odometry.py
+    - streetloc/sim/recording.py
+    - streetloc/sim/robot.py
+    - streetloc/sim/sensors.py
+    - streetloc/sim/world.py
+    - streetloc/tracking/__init__.py
+    - streetloc/tracking/bayes_filter.py
+    - streetloc/tracking/drive_tracking.py
+    - streetloc/tracking/icp_follow.py
     params:
     - world
     - robot
@@ -324,18 +377,24 @@ stages:
     - reports/metrics.json
     - reports/robustness
     - streetloc/__init__.py
-    - streetloc/conditions.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/logs.py
-    - streetloc/params.py
-    - streetloc/plots.py
-    - streetloc/robustness_summary.py
-    - streetloc/variants.py
-    - streetloc/weather.py
-    - streetloc/world.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/figures.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/evaluation/__init__.py
+    - streetloc/evaluation/plots.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/robustness_summary.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/intensity.py
+    - streetloc/sim/__init__.py
+    - streetloc/sim/figures.py
+    - streetloc/sim/world.py
     params:
     - robustness
     outs:
@@ -353,16 +412,16 @@ stages:
     - reports/robustness.json
     - reports/benchmarks/knn_scaling.csv
     - streetloc/__init__.py
-    - streetloc/conditions.py
-    - streetloc/entry.py
-    - streetloc/exactmath.py
-    - streetloc/intensity.py
-    - streetloc/io.py
-    - streetloc/logs.py
-    - streetloc/params.py
-    - streetloc/report.py
-    - streetloc/variants.py
-    - streetloc/weather.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/report.py
     params:
     - world
     - robot

@@ -1,5 +1,5 @@
 # streetloc pipeline parameters. Every stage validates the whole file at start
-# (streetloc/params.py holds the schema, the allowed ranges and the defaults).
+# (streetloc/config/params.py holds the schema, the allowed ranges and the defaults).
 
 world:                        # the procedural city (paper II-I)
   seed: 0                     # another seed: another city with the same structure
@@ -39,7 +39,7 @@ lidar:                        # 360° multi-beam, VLP-16-like
   mount_height_m: 0.3         # above the body's top
   num_threads: 1              # rayTestBatch threads per worker process
   min_reflectivity: 0.05      # detection threshold: a 5 % target at normal incidence at max_range_m
-  intensity_saturation_m: 5.0 # 8-bit intensity 255: a white target at this range (streetloc/intensity.py)
+  intensity_saturation_m: 5.0 # 8-bit intensity 255: a white target at this range (streetloc/sensor_models/intensity.py)
 
 camera:                       # Kinect-like RGB-D at the front
   width_px: 224
@@ -98,7 +98,7 @@ drives:                       # the recorded drives (paper II-J)
     camera_exposure: 1.0
     camera_blackout: false
 
-odometry:                     # wheel encoders, dead-reckoned (streetloc/odometry.py)
+odometry:                     # wheel encoders, dead-reckoned (streetloc/sim/odometry.py)
   slip_factor: 3.0            # skid-steer effective-track factor of the odometry model
   wheel_noise_sigma: 0.02     # relative noise per wheel and physics step
   wheel_scale_sigma: 0.01     # relative scale error per wheel side and drive (tyre radius)
@@ -163,7 +163,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   track_neighbours: 1         # nearest views kept per query for the track stage (1: measured best, README)
   icp_threads: 2              # threads registering the ICP modes' queries at once (same tables whatever it is)
 
-track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)
+track:                        # Bayes filter over the map's views along each drive (streetloc/tracking/bayes_filter.py)
   motion_sigma_m: 0.25        # along-street spread per update
   motion_sigma_per_m: 0.1     # plus this per metre of odometry
   kidnap_probability: 0.005   # mass spread uniformly over all views per update (recovery)
@@ -175,13 +175,13 @@ track:                        # Bayes filter over the map's views along each dri
   icp_relocalize_m: 5.0       # ... until it has disagreed with the filter's estimate this many metres: re-localize
   icp_threads: 2              # threads tracking the ICP modes' street drives at once (same tables whatever it is)
 
-robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
+robustness:                   # query-drive variants against the clear map (streetloc/pipeline/robustness.py)
   variants: [rain, fog, dusk, night, fog_mor50, fog_mor30, fog_mor20, rain_5mmh, rain_25mmh, rain_50mmh,
              dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm, noise_10cm,
              exposure_x0.25, exposure_x0.5, exposure_x2, blackout]
   workers: 2                  # processes; each variant runs wholly in one
 
-executor:                     # where independent tasks run (streetloc/executor.py); outputs are the same
+executor:                     # where independent tasks run (streetloc/core/executor.py); outputs are the same
   backend: processes          # processes (local, each stage's workers param) | dask (a Dask cluster)
   address: null               # dask: null starts a local cluster of `workers`; else tcp://host:8786
   workers: 2                  # processes of the local Dask cluster (address null)

@@ -25,14 +25,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from streetloc.depth25d import (  # noqa: E402
+from streetloc.config.params import Params, load_params
+from streetloc.core.io import read_depth_png
+from streetloc.imaging.depth25d import (
     beam_sampled_depth_to_25d_image,
     depth_to_25d_image,
     depth_to_beam_points,
 )
-from streetloc.images import image_specs  # noqa: E402
-from streetloc.io import read_depth_png  # noqa: E402
-from streetloc.params import Params, load_params  # noqa: E402
+from streetloc.imaging.frames import image_specs
 
 
 def recorded_frames(raw: Path, n: int) -> list[np.ndarray]:
@@ -45,9 +45,9 @@ def rendered_frames(params: Params, sensors: dict, n: int) -> list[np.ndarray]:
     the robot would record them driving down it with a slight weave."""
     import pybullet as pb
 
-    from streetloc import exactmath
-    from streetloc.conditions import CONDITIONS
-    from streetloc.sensors import Camera
+    from streetloc.config.conditions import CONDITIONS
+    from streetloc.exact import exactmath
+    from streetloc.sim.sensors import Camera
 
     client = pb.connect(pb.DIRECT)
     try:
@@ -107,7 +107,7 @@ def main() -> None:
         sensors = json.loads((raw / "sensors.json").read_text())
         frames, source = recorded_frames(raw, args.frames), f"recorded frames of {raw}"
     else:
-        from streetloc.simulate import sensors_description
+        from streetloc.sim.recording import sensors_description
 
         sensors = sensors_description(params.simulation)
         frames = rendered_frames(params, sensors, args.frames)

@@ -3,7 +3,7 @@
 Per configuration, in its own process (MKL reads its branch once): one training epoch of
 256 random 224×224 images (batch 128, 2 threads) and the pool2 features of 128 images on
 one thread, medians over ``--repeats`` runs taken in turn, and the weights' hash.
-Configurations: ``pinned`` is what the pipeline runs (``streetloc.exacttorch``: MKL's
+Configurations: ``pinned`` is what the pipeline runs (``streetloc.exact.exacttorch``: MKL's
 COMPATIBLE branch, no oneDNN or NNPACK); ``avx2`` the same with MKL's AVX2 branch
 (Intel CPUs only); ``free`` torch's defaults (oneDNN, MKL by CPU: other bits on other CPUs).
 ``*_filled``: the same with deterministic mode's fill of every new tensor's memory left on
@@ -23,7 +23,7 @@ Training loop (``--part train``): one epoch before and after the contiguous-memo
 loop, side by side.
 
 Memory (``--part micro``): one epoch of 256 LiDAR-like images (batch 128, 2 threads), the
-whole mini-batch at once against ``train.micro_batch`` pieces (``streetloc.microbatch``),
+whole mini-batch at once against ``train.micro_batch`` pieces (``streetloc.cnn.microbatch``),
 with the images in memory or streamed from a scratch file (``train.stream_images``); per
 configuration, in its own process, the median epoch time and the process's peak RSS
 (``ru_maxrss``; the imports alone, measured first, are the floor).
@@ -52,9 +52,9 @@ RUN = r"""
 import hashlib, json, os, sys, time
 import numpy as np
 config = sys.argv[1]
-import streetloc.cnn as cnn
-from streetloc.cnn import TrainConfig, extract_features, train_cnn  # pins MKL, oneDNN and NNPACK off
-from streetloc.exacttorch import torch
+import streetloc.cnn.network as cnn
+from streetloc.cnn.network import TrainConfig, extract_features, train_cnn  # pins MKL, oneDNN and NNPACK off
+from streetloc.exact.exacttorch import torch
 if config.endswith("_filled"):  # as before: deterministic mode's NaN fill of every new tensor
     config = config.removesuffix("_filled")
     pipeline_deterministic = cnn.set_deterministic
@@ -86,8 +86,8 @@ TRAIN_RUN = r"""
 import hashlib, json, sys, time
 sys.path.insert(0, sys.argv[2])
 from bench_cnn import lidar_like_images
-from streetloc.cnn import LocalizationCNN, TrainConfig, images_to_tensor, set_deterministic, train_cnn
-from streetloc.exacttorch import torch
+from streetloc.cnn.network import LocalizationCNN, TrainConfig, images_to_tensor, set_deterministic, train_cnn
+from streetloc.exact.exacttorch import torch
 from torch import nn
 images = lidar_like_images(256)
 labels = __import__("numpy").random.default_rng(0).integers(0, 4, 256)
@@ -115,8 +115,8 @@ import json, resource, sys, tempfile, time
 from pathlib import Path
 sys.path.insert(0, sys.argv[3])
 from bench_cnn import lidar_like_images
-from streetloc.cnn import TrainConfig, train_cnn
-from streetloc.imagestore import ScratchFileImages
+from streetloc.cnn.network import TrainConfig, train_cnn
+from streetloc.cnn.training_images import ScratchFileImages
 micro, stream = int(sys.argv[1]), sys.argv[2] == "stream"
 floor = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 labels = __import__("numpy").random.default_rng(0).integers(0, 4, 256)
@@ -217,7 +217,7 @@ def lidar_like_images(n: int, seed: int = 0) -> np.ndarray:
 
 
 def real_lidar_images(limit: int = 64) -> np.ndarray | None:
-    from streetloc.io import read_rgb_png
+    from streetloc.core.io import read_rgb_png
 
     files = sorted((ROOT / "data" / "images" / "query" / "lidar25d").glob("*.png"))[:limit]
     return np.stack([read_rgb_png(f) for f in files]) if files else None
@@ -229,8 +229,8 @@ def _dense_before(model) -> Callable[[np.ndarray], np.ndarray]:
     from torch import nn
     from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-    from streetloc.cnn import images_to_tensor
-    from streetloc.exacttorch import torch
+    from streetloc.cnn.network import images_to_tensor
+    from streetloc.exact.exacttorch import torch
 
     f = copy.deepcopy(model.features).eval()
     net = nn.Sequential(fuse_conv_bn_eval(f[0], f[1]), f[2], f[3], fuse_conv_bn_eval(f[4], f[5]), f[6], f[7]
@@ -250,8 +250,8 @@ def _dense_before(model) -> Callable[[np.ndarray], np.ndarray]:
 def _sparse_conv1_only(sparse_net, model):
     """The sparse path as it was before conv2 was evaluated sparsely too: conv1 over the non-zero
     pixels, then conv2 (+ BN) → max-pool → ReLU densely in torch (ATen im2col + MKL GEMM)."""
-    from streetloc.cnn import _fused_layers, _tail
-    from streetloc.exacttorch import torch
+    from streetloc.cnn.network import _fused_layers, _tail
+    from streetloc.exact.exacttorch import torch
 
     tail = _tail(_fused_layers(model)[1])
 
@@ -266,8 +266,8 @@ def _sparse_conv1_only(sparse_net, model):
 
 
 def bench_features(repeats: int) -> None:
-    from streetloc.cnn import TrainConfig, extract_features, inference_network, train_cnn
-    from streetloc.exacttorch import torch
+    from streetloc.cnn.network import TrainConfig, extract_features, inference_network, train_cnn
+    from streetloc.exact.exacttorch import torch
 
     train = lidar_like_images(32, seed=1)
     model, _ = train_cnn(train, np.arange(32) % 4, 4, TrainConfig(1, 16, 0.01, 0.9, 0, 1))

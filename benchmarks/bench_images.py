@@ -6,7 +6,7 @@ the map drive (``data/raw/map`` must exist: run ``dvc repro simulate``):
     python benchmarks/bench_images.py [--frames 100] [--against REV]
 
 ``--against REV`` then times the LiDAR scan → 2.5D image (noise filter off and on) of
-this checkout's ``streetloc/pca25d.py`` against git revision REV's, frame by frame
+this checkout's ``streetloc/imaging/pca25d.py`` against git revision REV's, frame by frame
 taking turns, and checks that both give the same bytes.
 """
 
@@ -23,11 +23,12 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from streetloc.depth25d import depth_to_25d_image, lidar_in_camera_view
-from streetloc.ihs import fuse_rgbd
-from streetloc.images import frame_images, image_specs, load_frame, turned_view_kind
-from streetloc.params import load_params
-from streetloc.pca25d import NoiseSpec, lidar_to_25d_image
+from streetloc.config.params import load_params
+from streetloc.imaging.depth25d import depth_to_25d_image, lidar_in_camera_view
+from streetloc.imaging.frames import frame_images, image_specs, load_frame
+from streetloc.imaging.ihs import fuse_rgbd
+from streetloc.imaging.kinds import turned_view_kind
+from streetloc.imaging.pca25d import NoiseSpec, lidar_to_25d_image
 
 
 def main() -> None:
@@ -95,8 +96,8 @@ def main() -> None:
 
 
 def _module_at(rev: str, name: str):
-    """``streetloc/pca25d.py`` as of git revision ``rev``, imported under ``name``."""
-    source = subprocess.run(["git", "show", f"{rev}:streetloc/pca25d.py"], capture_output=True, text=True,
+    """``streetloc/imaging/pca25d.py`` as of git revision ``rev``, imported under ``name``."""
+    source = subprocess.run(["git", "show", f"{rev}:streetloc/imaging/pca25d.py"], capture_output=True, text=True,
                             check=True).stdout
     path = Path(tempfile.mkdtemp(prefix="bench_images_")) / f"{name}.py"
     path.write_text(source)
@@ -109,7 +110,7 @@ def _module_at(rev: str, name: str):
 
 def against_revision(rev: str, scans: list, s) -> None:
     """The LiDAR 2.5D image of this checkout against ``rev``'s, frame by frame taking turns."""
-    import streetloc.pca25d as here
+    import streetloc.imaging.pca25d as here
 
     old = _module_at(rev, "pca25d_at_rev")
     print(f"LiDAR scan -> 2.5D, this checkout against {rev}, taking turns, median ms per frame:")

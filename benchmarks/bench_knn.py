@@ -23,15 +23,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from streetloc.knn import IndexSpec, build_index, query_index  # noqa: E402
+from streetloc.place.knn import IndexSpec, build_index, query_index
 
 
 def real_features(dims: int) -> np.ndarray | None:
     from pathlib import Path
 
-    from streetloc.cnn import extract_features, inference_network, load_model
-    from streetloc.params import load_params
-    from streetloc.train import load_images, read_index
+    from streetloc.cnn.network import extract_features, inference_network, load_model
+    from streetloc.config.params import load_params
+    from streetloc.imaging.image_files import load_images, read_index
 
     model_file = Path("models/drives_lidar25d.pt")
     if not model_file.is_file():

@@ -23,14 +23,16 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
-from streetloc.io import read_pcd  # noqa: E402
-from streetloc.knn import build_index, query_index, vote_and_position  # noqa: E402
-from streetloc.localize import MODES, PIXELS_SIZE, database_blocks, is_sparse_kind  # noqa: E402
-from streetloc.params import load_params  # noqa: E402
-from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix  # noqa: E402
-from streetloc.scancontext import ScanContextIndex, ScanContextSpec, scan_context  # noqa: E402
-from streetloc.train import load_images, model_path, read_index  # noqa: E402
+from streetloc.cnn.network import extract_features, inference_network, load_model
+from streetloc.cnn.training import model_path
+from streetloc.config.params import load_params
+from streetloc.core.io import read_pcd
+from streetloc.icp.registration import icp_relative_pose, icp_target, yaw_matrix
+from streetloc.imaging.image_files import load_images, read_index
+from streetloc.place.knn import build_index, query_index, vote_and_position
+from streetloc.place.localizer import database_blocks, is_sparse_kind
+from streetloc.place.modes import MODES, PIXELS_SIZE
+from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 
 
 def main() -> None:

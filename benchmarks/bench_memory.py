@@ -27,11 +27,12 @@ RUN = r"""
 import hashlib, json, resource, sys, time
 from pathlib import Path
 import yaml
-from streetloc.cnn import set_deterministic
-from streetloc.localize import localize_all
-from streetloc.params import params_from_dict
-from streetloc.protocols import protocol_frames
-from streetloc.train import read_index
+from streetloc.core.protocols import DriveFrames
+from streetloc.cnn.network import set_deterministic
+from streetloc.place.localizer import localize_all
+from streetloc.config.params import params_from_dict
+from streetloc.core.protocols import protocol_frames
+from streetloc.cnn.training import read_index
 work, low = Path(sys.argv[1]), sys.argv[2] == "on"
 p = params_from_dict(yaml.safe_load((work / "params.yaml").read_text()))
 set_deterministic(p.train.seed, p.train.threads)
@@ -43,8 +44,8 @@ db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_inde
                                                  tp.split_seed)
 sensors = json.loads((raw / "map" / "sensors.json").read_text())
 t = time.perf_counter()
-table = localize_all(db, raw / db_drive, images / db_drive, queries, raw / q_drive, images / q_drive,
-                     work / "models_street", "drives", lp, sensors, modes=("lidar",))["lidar"]
+table = localize_all(DriveFrames(db, raw / db_drive, images / db_drive),
+                     DriveFrames(queries, raw / q_drive, images / q_drive), work / "models_street", "drives", lp, sensors, modes=("lidar",))["lidar"]
 wall = time.perf_counter() - t
 digest = hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()[:12]
 print(json.dumps({"wall_s": wall, "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

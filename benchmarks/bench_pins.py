@@ -4,8 +4,8 @@ not a test).
 
 ``free`` is the same code with the kernel choices a plain install makes: torch's defaults
 (oneDNN and NNPACK on, oneMKL dispatching by CPU instead of its COMPATIBLE branch:
-``streetloc.exacttorch`` undone before the first MKL call) and numpy's own matmul and
-transcendental loops in place of :mod:`streetloc.exactmath`'s (BLAS products, SIMD
+``streetloc.exact.exacttorch`` undone before the first MKL call) and numpy's own matmul and
+transcendental loops in place of :mod:`streetloc.exact.exactmath`'s (BLAS products, SIMD
 ``exp``/``arctan2``…). Its outputs are other bytes (on another CPU, other bytes again),
 so each stage runs in a git checkout where ``dvc repro`` has run (and committed nothing
 since), and after a ``free`` run ``dvc checkout --force`` and ``git checkout reports`` put
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import yaml
 
-from streetloc.variants import variant_overrides
+from streetloc.config.variants import variant_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,8 +44,8 @@ FREE = r"""
 import os, runpy, sys
 import numpy as np
 import streetloc  # the thread-count variables, as a stage sets them
-from streetloc import exactmath
-from streetloc.exacttorch import torch  # sets MKL_CBWR and turns oneDNN and NNPACK off
+from streetloc.exact import exactmath
+from streetloc.exact.exacttorch import torch  # sets MKL_CBWR and turns oneDNN and NNPACK off
 # MKL reads MKL_CBWR at its first call, which has not happened yet.
 del os.environ["MKL_CBWR"]
 torch.backends.mkldnn.enabled = True
@@ -78,7 +78,7 @@ KINDS = ("weather", "lit", "lidar_fault", "camera_fault")
 
 
 def variant_kind(name: str) -> str:
-    """What a variant does (``streetloc.variants``), for the extrapolation: re-records the drive
+    """What a variant does (``streetloc.config.variants``), for the extrapolation: re-records the drive
     in weather or under other light, or faults the LiDAR's or the camera's recording."""
     overrides = variant_overrides(name)
     if "condition" in overrides:

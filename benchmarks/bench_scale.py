@@ -24,9 +24,9 @@ import sys
 CHILD = r"""
 import json, resource, sys, tempfile, time
 from pathlib import Path
-from streetloc.drive import drive_street
-from streetloc.params import load_params
-from streetloc.world import generate_city, parts_near
+from streetloc.sim.drive import drive_street
+from streetloc.config.params import load_params
+from streetloc.sim.world import generate_city, parts_near
 size, nx, ny = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 p = load_params("params.yaml")
 world = p.world.model_copy(update={"size_m": size, "streets": nx + ny, "streets_x": nx})

@@ -22,10 +22,11 @@ from pathlib import Path
 
 import pybullet as pb
 
-from streetloc.conditions import CONDITIONS, light_direction
-from streetloc.drive import SimContext, drive_street
-from streetloc.params import load_params
-from streetloc.simulate import simulate
+from streetloc.config.conditions import CONDITIONS
+from streetloc.config.params import load_params
+from streetloc.sensor_models.camera_condition import light_direction
+from streetloc.sim.drive import SimContext, drive_street
+from streetloc.sim.recording import simulate
 
 
 def sensor_floor(params, frames: list[dict]) -> float:

@@ -3,7 +3,7 @@
 On the default map (needs ``dvc repro track``), one thread, p50 and p95 over the query
 drive's frames:
 
-* one filter update (motion + observation + estimate) of ``streetloc.track`` over the
+* one filter update (motion + observation + estimate) of ``streetloc.tracking.bayes_filter`` over the
   map's views, from the saved ``depth25d`` neighbours;
 * the camera-only query end to end, as a robot with only the RGB-D camera runs it per
   frame: its depth image → beam-sampled depth-2.5D image → CNN features (sparse
@@ -26,15 +26,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from streetloc.cnn import extract_features, inference_network, load_model  # noqa: E402
-from streetloc.depth25d import NoBeamReturnError, beam_sampled_depth_to_25d_image  # noqa: E402
-from streetloc.exacttorch import torch  # noqa: E402
-from streetloc.images import image_specs  # noqa: E402
-from streetloc.io import read_depth_png  # noqa: E402
-from streetloc.knn import IndexSpec, load_index, query_index  # noqa: E402
-from streetloc.localize import MODES, database_blocks, neighbour_views  # noqa: E402
-from streetloc.params import load_params  # noqa: E402
-from streetloc.track import (  # noqa: E402
+from streetloc.cnn.network import extract_features, inference_network, load_model
+from streetloc.cnn.training import model_path
+from streetloc.config.params import load_params
+from streetloc.core.io import read_depth_png
+from streetloc.exact.exacttorch import torch
+from streetloc.imaging.depth25d import NoBeamReturnError, beam_sampled_depth_to_25d_image
+from streetloc.imaging.frames import image_specs
+from streetloc.imaging.image_files import read_index
+from streetloc.place.knn import IndexSpec, load_index, query_index
+from streetloc.place.localizer import database_blocks, neighbour_views
+from streetloc.place.modes import MODES
+from streetloc.tracking.bayes_filter import (
     MapViews,
     TrackSpec,
     estimate_view,
@@ -42,8 +45,7 @@ from streetloc.track import (  # noqa: E402
     motion_update,
     observation_likelihood,
 )
-from streetloc.tracking import query_odometry, read_neighbours  # noqa: E402
-from streetloc.train import model_path, read_index  # noqa: E402
+from streetloc.tracking.drive_tracking import query_odometry, read_neighbours
 
 
 def _pct(times: list[float]) -> str:

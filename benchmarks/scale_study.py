@@ -12,7 +12,7 @@ stage by stage, each stage in a fresh child process (the names of ``measured.sta
   distance mode's nearest views are saved as the pipeline's ``localize`` stage saves them
   (``localize.write_neighbours``), for the track stages;
 * ``track_street``, ``track_place``: the pipeline's ``track`` stage
-  (``streetloc.tracking.track_all``, the Bayes filter of ``streetloc.track`` over the map's
+  (``streetloc.tracking.drive_tracking.track_all``, the Bayes filter of ``streetloc.tracking.bayes_filter`` over the map's
   views along the query drive's wheel odometry, with the base params' ``track`` and
   ``odometry`` sections) on ``lidar`` with that CNN, and ``lidar_icp`` refined from the
   tracked ``lidar`` estimate; ``track_baselines``: ``scancontext``. ``oracle`` saves no
@@ -20,7 +20,7 @@ stage by stage, each stage in a fresh child process (the names of ``measured.sta
   tracked matches are built from the map scans (the pipeline's track stage reads the same
   targets from the file its localize stage saved).
 
-Then the metrics of ``streetloc.evaluate.table_metrics``: street accuracy, ``med_m`` and
+Then the metrics of ``streetloc.evaluation.tables.table_metrics``: street accuracy, ``med_m`` and
 ``recall1_5m`` of every mode, single frame (``metrics.<mode>``) and tracked
 (``metrics.<mode>@tracked``, with ``first_fix_m`` as well: the metres driven before a
 lasting fix within 5 m, mean over the drive's segments), per label type for the CNN modes
@@ -106,15 +106,16 @@ MAX_TIME_FACTOR = 4.0  # sim.max_time_per_street_s: at least this many times a s
 
 
 def _load(spec: dict):
-    from streetloc.params import load_params
+    from streetloc.config.params import load_params
 
     return load_params(spec["params"])
 
 
 def _drive_kinds(p) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The image kinds of the map drive and of the query drive that the CNN modes read."""
-    from streetloc.images import KINDS
-    from streetloc.localize import MODES, database_blocks
+    from streetloc.imaging.kinds import KINDS
+    from streetloc.place.localizer import database_blocks
+    from streetloc.place.modes import MODES
 
     map_kinds, query_kinds = set(), set()
     for name in CNN_MODES:
@@ -127,7 +128,7 @@ def _drive_kinds(p) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 
 def stage_simulate(spec: dict) -> dict:
-    from streetloc.simulate import simulate
+    from streetloc.sim.recording import simulate
 
     p = _load(spec)
     raw = Path(spec["work"]) / "raw"
@@ -143,7 +144,7 @@ def stage_simulate(spec: dict) -> dict:
 
 
 def stage_images(spec: dict) -> dict:
-    from streetloc.images import make_drive_images
+    from streetloc.imaging.frames import make_drive_images
 
     p = _load(spec)
     work = Path(spec["work"])
@@ -159,10 +160,11 @@ def stage_images(spec: dict) -> dict:
 def stage_train(spec: dict) -> dict:
     import numpy as np
 
-    from streetloc.cnn import save_model
-    from streetloc.params import params_to_dict
-    from streetloc.protocols import labels_for, protocol_frames
-    from streetloc.train import model_path, read_index, train_source
+    from streetloc.cnn.network import save_model
+    from streetloc.cnn.training import model_path, train_source
+    from streetloc.config.params import params_to_dict
+    from streetloc.core.protocols import labels_for, protocol_frames
+    from streetloc.imaging.image_files import read_index
 
     p = _load(spec)
     tp = p.train.model_copy(update={"labels": spec["labels"]})
@@ -178,7 +180,7 @@ def stage_train(spec: dict) -> dict:
     classes = sorted(set(labels))
     y = np.searchsorted(classes, labels)
     source = spec["source"]  # the lidar mode's (localize.MODES), named by the caller: importing
-    # streetloc.localize here would load Open3D into the training process, 240 MB of its peak
+    # streetloc.place.localizer here would load Open3D into the training process, 240 MB of its peak
     model, curve = train_source(tp, images / db_drive, db, source, y, len(classes))
     meta = {"protocol": PROTOCOL, "source": source, "train": params_to_dict(tp), "n_train": len(db),
             "final_loss": curve[-1]["loss"]}
@@ -189,11 +191,11 @@ def stage_train(spec: dict) -> dict:
 
 
 def stage_localize(spec: dict) -> dict:
-    from streetloc.cnn import set_deterministic
-    from streetloc.io import atomic_write_text
-    from streetloc.localize import localize_all, write_neighbours
-    from streetloc.protocols import protocol_frames
-    from streetloc.train import read_index
+    from streetloc.cnn.network import set_deterministic
+    from streetloc.core.io import atomic_write_text
+    from streetloc.core.protocols import DriveFrames, protocol_frames
+    from streetloc.imaging.image_files import read_index
+    from streetloc.place.localizer import localize_all, write_neighbours
 
     p = _load(spec)
     tp, lp = p.train, p.localize.model_copy(update={"index": spec["index"]})
@@ -208,8 +210,8 @@ def stage_localize(spec: dict) -> dict:
     models = work / f"models_{label if label != 'none' else 'street'}"  # unused by the baselines
     modes = tuple(spec["modes"])
     near: dict = {}
-    tables = localize_all(db, raw / db_drive, images / db_drive, queries, raw / q_drive, images / q_drive,
-                          models, PROTOCOL, lp, sensors, modes=modes, neighbours=near)
+    tables = localize_all(DriveFrames(db, raw / db_drive, images / db_drive),
+                          DriveFrames(queries, raw / q_drive, images / q_drive), models, PROTOCOL, lp, sensors, modes=modes, neighbours=near)
     queries_dir, neighbours_dir = work / "queries", work / "neighbours"
     queries_dir.mkdir(exist_ok=True)
     neighbours_dir.mkdir(exist_ok=True)
@@ -222,14 +224,14 @@ def stage_localize(spec: dict) -> dict:
 
 
 def stage_track(spec: dict) -> dict:
-    """The pipeline's track stage (``streetloc.tracking.run_track_stage``) on the study's files."""
+    """The pipeline's track stage (``streetloc.pipeline.track.run_track_stage``) on the study's files."""
     import pandas as pd
 
-    from streetloc.io import atomic_write_text
-    from streetloc.protocols import protocol_frames
-    from streetloc.track import TrackSpec
-    from streetloc.tracking import read_neighbours, track_all, tracking_summary
-    from streetloc.train import read_index
+    from streetloc.core.io import atomic_write_text
+    from streetloc.core.protocols import DriveFrames, protocol_frames
+    from streetloc.imaging.image_files import read_index
+    from streetloc.tracking.bayes_filter import TrackSpec
+    from streetloc.tracking.drive_tracking import read_neighbours, track_all, tracking_summary
 
     p = _load(spec)
     tp = p.train
@@ -246,8 +248,8 @@ def stage_track(spec: dict) -> dict:
                   for name in spec["modes"]}
     # No targets file: the ICP targets of the tracked matches' map frames are built from the map
     # scans, as the study's localize stage builds them for the single-frame matches.
-    tables = track_all(db, queries, pd.read_csv(poses_path), neighbours, TrackSpec(**p.track.model_dump()),
-                       raw / db_drive, raw / q_drive, sensors, None, False, poses_path)
+    tables = track_all(DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive), pd.read_csv(poses_path),
+                       neighbours, TrackSpec(**p.track.model_dump()), sensors, None, False, poses_path)
     tracked_dir = work / "tracked"
     tracked_dir.mkdir(exist_ok=True)
     for name, table in tables.items():
@@ -337,7 +339,7 @@ def run_stage(name: str, spec: dict, work: Path) -> tuple[dict, dict]:
 
 def size_params(base: dict, streets: int, side_m: float, args: argparse.Namespace) -> dict:
     """The base params with the city's size and the command line's overrides."""
-    from streetloc.params import params_from_dict, params_to_dict
+    from streetloc.config.params import params_from_dict, params_to_dict
 
     d = json.loads(json.dumps(base or {}))
     world = d.setdefault("world", {})
@@ -365,7 +367,7 @@ def size_params(base: dict, streets: int, side_m: float, args: argparse.Namespac
 def table_figures(path: Path) -> dict:
     import pandas as pd
 
-    from streetloc.evaluate import table_metrics
+    from streetloc.evaluation.tables import table_metrics
 
     m = table_metrics(pd.read_csv(path))
     extra = {"first_fix_m": m["first_fix_m"]} if "first_fix_m" in m else {}  # a tracked table's
@@ -400,8 +402,9 @@ def collect_metrics(work: Path, labels: tuple[str, ...]) -> dict[str, dict]:
 
 
 def study_size(streets: int, side_m: float, base: dict, args: argparse.Namespace, work: Path) -> dict:
-    from streetloc.localize import MODES, database_blocks
-    from streetloc.params import params_from_dict
+    from streetloc.config.params import params_from_dict
+    from streetloc.place.localizer import database_blocks
+    from streetloc.place.modes import MODES
 
     work.mkdir(parents=True, exist_ok=True)
     pd_ = size_params(base, streets, side_m, args)

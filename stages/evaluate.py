@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.evaluate import run_evaluate_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.evaluate import run_evaluate_stage
 
 
 def main() -> None:

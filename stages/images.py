@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.images import run_images_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.images import run_images_stage
 
 
 def main() -> None:

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.localize import run_localize_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.localize import run_localize_stage
 
 
 def main() -> None:

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.report import run_report_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.report import run_report_stage
 
 
 def main() -> None:

@@ -3,8 +3,8 @@ clear recording faulted) of ``robustness.variants``, localized against the clear
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.robustness import run_robustness_sweep
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.robustness import run_robustness_sweep
 
 
 def main() -> None:

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.robustness_summary import run_robustness_summary
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.robustness_summary import run_robustness_summary
 
 
 def main() -> None:

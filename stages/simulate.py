@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.simulate import run_simulate_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.simulate import run_simulate_stage
 
 
 def main() -> None:

@@ -3,9 +3,9 @@ on the wheel odometry), the ICP modes refined from the tracked estimates, and th
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.track import TrackSpec
-from streetloc.tracking import run_track_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.track import run_track_stage
+from streetloc.tracking.bayes_filter import TrackSpec
 
 
 def main() -> None:

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from streetloc.entry import exit_on_input_error, start_stage
-from streetloc.train import run_train_stage
+from streetloc.core.entry import exit_on_input_error, start_stage
+from streetloc.pipeline.train import run_train_stage
 
 
 def main() -> None:

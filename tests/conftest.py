@@ -8,7 +8,7 @@ from pathlib import Path
 import pybullet as pb
 import pytest
 
-from streetloc.params import Params, load_params
+from streetloc.config.params import Params, load_params
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE_PARAMS = ROOT / "tests" / "smoke.params.yaml"

@@ -1,7 +1,7 @@
 # Smoke configuration: the real pipeline on a tiny city (2 streets, 40 m) with few
 # frames. Tests and CI copy it over params.yaml in a temporary clone.
 # streetloc pipeline parameters. Every stage validates the whole file at start
-# (streetloc/params.py holds the schema, the allowed ranges and the defaults).
+# (streetloc/config/params.py holds the schema, the allowed ranges and the defaults).
 
 world:                        # the procedural city (paper II-I)
   seed: 0                     # another seed: another city with the same structure
@@ -99,7 +99,7 @@ drives:                       # the recorded drives (paper II-J)
     camera_exposure: 1.0
     camera_blackout: false
 
-odometry:                     # wheel encoders, dead-reckoned (streetloc/odometry.py)
+odometry:                     # wheel encoders, dead-reckoned (streetloc/sim/odometry.py)
   slip_factor: 3.0            # skid-steer effective-track factor of the odometry model
   wheel_noise_sigma: 0.02     # relative noise per wheel and physics step
   wheel_scale_sigma: 0.01     # relative scale error per wheel side and drive (tyre radius)
@@ -163,7 +163,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   low_memory: false           # true: freed memory back to the system at once (peak RSS; README city scale)
   track_neighbours: 100       # nearest views kept per query for the track stage
 
-track:                        # Bayes filter over the map's views along each drive (streetloc/track.py)
+track:                        # Bayes filter over the map's views along each drive (streetloc/tracking/bayes_filter.py)
   motion_sigma_m: 0.25        # along-street spread per update
   motion_sigma_per_m: 0.1     # plus this per metre of odometry
   kidnap_probability: 0.005   # mass spread uniformly over all views per update (recovery)
@@ -174,11 +174,11 @@ track:                        # Bayes filter over the map's views along each dri
   icp_follow_step_m: 0.5
   icp_relocalize_m: 5.0
 
-robustness:                   # query-drive variants against the clear map (streetloc/robustness.py)
+robustness:                   # query-drive variants against the clear map (streetloc/pipeline/robustness.py)
   variants: [fog_mor30, dropout_25, blackout]
   workers: 2                  # processes; each variant runs wholly in one
 
-executor:                     # where independent tasks run (streetloc/executor.py); outputs are the same
+executor:                     # where independent tasks run (streetloc/core/executor.py); outputs are the same
   backend: processes          # processes (local, each stage's workers param) | dask (a Dask cluster)
   address: null               # dask: null starts a local cluster of `workers`; else tcp://host:8786
   workers: 2                  # processes of the local Dask cluster (address null)

@@ -3,8 +3,13 @@ import math
 import numpy as np
 import pytest
 
-from streetloc.refine import icp_relative_pose, icp_target, refine_pose, yaw_matrix
-from streetloc.scancontext import ScanContextIndex, ScanContextSpec, column_shift_distance, scan_context
+from streetloc.icp.registration import icp_relative_pose, icp_target, refine_pose, yaw_matrix
+from streetloc.place.scancontext import (
+    ScanContextIndex,
+    ScanContextSpec,
+    column_shift_distance,
+    scan_context,
+)
 from tests.test_pca25d import synthetic_scan
 
 
@@ -30,7 +35,7 @@ def test_scan_context_of_a_scan_rotated_by_one_sector_matches_at_that_shift():
 
 
 def test_ring_key_is_invariant_to_yaw():
-    from streetloc.scancontext import ring_key
+    from streetloc.place.scancontext import ring_key
 
     # The synthetic scan's azimuths lie on a 1° grid, on the 6° sector borders every sixth:
     # half a degree off puts every point inside a sector.
@@ -63,7 +68,7 @@ def test_depth_icp_two_passes_recover_a_known_offset():
     camera's does: the narrow pass ends closer than the wide one alone."""
     import dataclasses
 
-    from streetloc.refine import DEPTH_ICP
+    from streetloc.icp.registration import DEPTH_ICP
 
     map_pts = synthetic_scan()
     dx, dy, dyaw = 0.5, 0.4, math.radians(3.0)
@@ -80,7 +85,7 @@ def test_depth_icp_two_passes_recover_a_known_offset():
 
 
 def test_ring_key_is_the_mean_of_each_rings_bins():
-    from streetloc.scancontext import ring_key
+    from streetloc.place.scancontext import ring_key
 
     desc = np.zeros((3, 4))
     desc[0] = [1.0, 0.0, 3.0, 0.0]  # two of four sectors occupied: mean 1.0, not 0.5
@@ -115,7 +120,7 @@ def test_a_descriptor_rotated_by_k_sectors_matches_at_shift_k(k):
 def test_an_implausible_registration_is_rejected():
     import numpy as np
 
-    from streetloc.refine import IcpSpec, plausible_registration
+    from streetloc.icp.registration import IcpSpec, plausible_registration
 
     rel = np.eye(4)
     rel[:2, 3] = [1.2, 0.5]
@@ -127,14 +132,14 @@ def test_an_implausible_registration_is_rejected():
 
 def test_icp_runs_on_one_open3d_thread():
     """Open3D's own thread pool reorders its sums (measured on the smoke config's depth clouds:
-    8 different transforms from 12 identical calls); streetloc.refine pins it to one thread
+    8 different transforms from 12 identical calls); streetloc.icp.registration pins it to one thread
     before its first registration, and repeated registrations then give the same bits."""
     import hashlib
 
     import numpy as np
     import open3d as o3d
 
-    from streetloc.refine import icp_relative_pose, icp_target, yaw_matrix
+    from streetloc.icp.registration import icp_relative_pose, icp_target, yaw_matrix
 
     rng = np.random.default_rng(3)
     wall = np.column_stack([rng.uniform(0, 20, 400), np.full(400, 4.0), rng.uniform(0, 5, 400)])

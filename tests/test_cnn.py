@@ -3,7 +3,14 @@ import copy
 import numpy as np
 import torch
 
-from streetloc.cnn import LocalizationCNN, TrainConfig, extract_features, load_model, save_model, train_cnn
+from streetloc.cnn.network import (
+    LocalizationCNN,
+    TrainConfig,
+    extract_features,
+    load_model,
+    save_model,
+    train_cnn,
+)
 
 
 def test_activation_shapes_and_learnables_match_table_1():

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from streetloc.cnn import (
+from streetloc.cnn.network import (
     SparseInputNetwork,
     TrainConfig,
     extract_features,
@@ -22,7 +22,7 @@ from streetloc.cnn import (
     save_model,
     train_cnn,
 )
-from streetloc.exacttorch import torch
+from streetloc.exact.exacttorch import torch
 
 try:  # the emulated CPUs of the exact-arithmetic probe (importable under pytest's default mode)
     from test_exactmath import EMULATED
@@ -132,7 +132,7 @@ def test_conv2_recomputes_only_what_an_empty_image_would_not_give(model, images)
     """conv2 multiplied at every position gives the bytes of the path that multiplies only the
     positions near a changed max-pool-1 block (the rest from ``conv2_base``); and a position's
     row does not depend on which rows share its GEMM block."""
-    from streetloc.cnn import CONV2_ROWS, _conv2_rows
+    from streetloc.cnn.network import CONV2_ROWS, _conv2_rows
 
     net = inference_network(model, sparse_input=True)
     pool1, touched = net._pool1_padded(images)
@@ -164,7 +164,7 @@ def test_network_kind_must_match_sparse_input(model, images):
 PROBE = r"""
 import hashlib, sys
 import numpy as np
-from streetloc.cnn import extract_features, load_model
+from streetloc.cnn.network import extract_features, load_model
 model, _, _ = load_model(sys.argv[1])
 images = np.load(sys.argv[2])
 md5 = lambda a: hashlib.md5(np.ascontiguousarray(a).tobytes()).hexdigest()[:12]

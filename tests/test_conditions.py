@@ -1,14 +1,13 @@
 import numpy as np
 
-from streetloc.conditions import (
-    CONDITIONS,
+from streetloc.config.conditions import CONDITIONS, drive_condition
+from streetloc.sensor_models.camera_condition import (
     apply_camera_condition,
-    apply_lidar_condition,
     camera_extinction,
-    drive_condition,
     light_direction,
 )
-from streetloc.intensity import detection_threshold, received_power
+from streetloc.sensor_models.intensity import detection_threshold, received_power
+from streetloc.sensor_models.lidar_condition import apply_lidar_condition
 
 
 def _scene(h: int = 40, w: int = 50):

@@ -6,10 +6,11 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from streetloc.controller import braitenberg_stimuli, drive_command, wheel_speeds
-from streetloc.params import CameraParams, ControllerParams, LidarParams, RobotParams
-from streetloc.robot import Robot
-from streetloc.sensors import Lidar, beam_directions
+from streetloc.config.params import CameraParams, ControllerParams, LidarParams, RobotParams
+from streetloc.sensor_models.beams import beam_directions
+from streetloc.sim.controller import braitenberg_stimuli, drive_command, wheel_speeds
+from streetloc.sim.robot import Robot
+from streetloc.sim.sensors import Lidar
 from tests.conftest import add_box
 
 AZ = np.radians(np.arange(0, 360, 3.0))
@@ -92,9 +93,10 @@ def test_rain_speckle_is_not_supported_but_a_real_obstacle_is(client):
     the control filter keeps the box's returns and removes the drop returns: they gather
     past the receiver's crossover, where neighbouring drops confirm each other (the support
     rule alone keeps many), but their echoes are far weaker than a surface's."""
-    from streetloc.conditions import apply_lidar_condition, drive_condition
-    from streetloc.controller import obstacle_returns, supported_returns
-    from streetloc.intensity import detection_threshold, received_power
+    from streetloc.config.conditions import drive_condition
+    from streetloc.sensor_models.intensity import detection_threshold, received_power
+    from streetloc.sensor_models.lidar_condition import apply_lidar_condition
+    from streetloc.sim.controller import obstacle_returns, supported_returns
 
     lp, ctrl = LidarParams(), ControllerParams()
     add_box(client, (1.2, 0.0, 0.4), (0.2, 0.3, 0.4))

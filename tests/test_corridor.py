@@ -9,10 +9,10 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from streetloc.conditions import CONDITIONS
-from streetloc.drive import SimContext, capture_frame, drive_street
-from streetloc.params import Params
-from streetloc.world import (
+from streetloc.config.conditions import CONDITIONS
+from streetloc.config.params import Params
+from streetloc.sim.drive import SimContext, capture_frame, drive_street
+from streetloc.sim.world import (
     CELL_M,
     FacadeTextures,
     StreetCorridor,

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from streetloc.depth25d import CameraModel, depth_to_points, lidar_in_camera_view
-from streetloc.params import CameraParams, LidarParams, RobotParams
-from streetloc.robot import robot_geometry
-from streetloc.sensors import camera_intrinsics
+from streetloc.config.params import CameraParams, LidarParams, RobotParams
+from streetloc.imaging.depth25d import CameraModel, depth_to_points, lidar_in_camera_view
+from streetloc.sim.robot import robot_geometry
+from streetloc.sim.sensors import camera_intrinsics
 
 
 def _camera() -> CameraModel:
@@ -40,8 +40,8 @@ def test_lidar_cut_to_the_camera_view():
 
 
 def test_fog_thinning_keeps_the_returns_still_detected_through_the_fog():
-    from streetloc.images import thin_like_fog
-    from streetloc.intensity import detection_threshold, intensity_8bit, received_power
+    from streetloc.imaging.frames import thin_like_fog
+    from streetloc.sensor_models.intensity import detection_threshold, intensity_8bit, received_power
 
     r = np.linspace(2.0, 29.5, 200)
     pts = np.column_stack([r, np.zeros_like(r), np.zeros_like(r)])

@@ -21,9 +21,10 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from streetloc import exactmath
-from streetloc.conditions import CONDITIONS
-from streetloc.depth25d import (
+from streetloc.config.conditions import CONDITIONS
+from streetloc.config.params import Params
+from streetloc.exact import exactmath
+from streetloc.imaging.depth25d import (
     CameraModel,
     NoBeamReturnError,
     beam_sampled_depth_to_25d_image,
@@ -31,10 +32,9 @@ from streetloc.depth25d import (
     depth_to_points,
     lidar_in_camera_view,
 )
-from streetloc.params import Params
-from streetloc.pca25d import BeamPattern, GroundSpec, organise_scan
-from streetloc.sensors import Camera, Lidar
-from streetloc.simulate import sensors_description
+from streetloc.imaging.pca25d import BeamPattern, GroundSpec, organise_scan
+from streetloc.sim.recording import sensors_description
+from streetloc.sim.sensors import Camera, Lidar
 from tests.test_exactmath import EMULATED
 
 TOLERANCE_DEG = 0.3
@@ -178,7 +178,7 @@ def test_each_cell_takes_the_depth_point_nearest_its_ray(scene, tolerance_deg):
 def test_interval_lookup_agrees_with_a_binary_search(angles_deg):
     """The table lookup that places tangents between cell edges (numpy's searchsorted is
     too slow there), on random values and on the edges themselves and their neighbours."""
-    from streetloc.depth25d import _Intervals
+    from streetloc.imaging.depth25d import _Intervals
 
     intervals = _Intervals.of(angles_deg)
     edges = intervals.edges[1:-1]
@@ -229,7 +229,7 @@ def test_a_tolerance_without_meaning_is_refused(scene, tolerance_deg):
 
 
 def test_the_25d_image_is_the_lidar_path_of_the_resampled_points(scene):
-    from streetloc.pca25d import lidar_to_25d_image
+    from streetloc.imaging.pca25d import lidar_to_25d_image
 
     img = beam_sampled_depth_to_25d_image(scene.depth_m, scene.cam, "heading", ground=scene.ground,
                                           beams=scene.beams, max_range_m=scene.max_range_m,
@@ -241,8 +241,8 @@ def test_the_25d_image_is_the_lidar_path_of_the_resampled_points(scene):
 
 def test_the_scans_outlier_filter_acts_on_the_resampled_points(scene):
     """``keep`` (DROR in the pipeline) filters the beam points before the raster, as a scan's."""
-    from streetloc.dror import dror_keep_mask
-    from streetloc.pca25d import lidar_to_25d_image
+    from streetloc.imaging.dror import dror_keep_mask
+    from streetloc.imaging.pca25d import lidar_to_25d_image
 
     pts = _sample(scene)
     mask = dror_keep_mask(pts, azimuth_angle_deg=1.0)
@@ -261,8 +261,8 @@ def test_the_scans_outlier_filter_acts_on_the_resampled_points(scene):
 PROBE = r"""
 import hashlib, json, sys
 import numpy as np
-from streetloc.depth25d import CameraModel, beam_sampled_depth_to_25d_image, depth_to_beam_points
-from streetloc.pca25d import BeamPattern, GroundSpec
+from streetloc.imaging.depth25d import CameraModel, beam_sampled_depth_to_25d_image, depth_to_beam_points
+from streetloc.imaging.pca25d import BeamPattern, GroundSpec
 
 sensors, depth = json.loads(sys.argv[1]), np.load(sys.argv[2])
 cam, lidar = CameraModel.from_sensors(sensors), sensors["lidar"]

@@ -2,9 +2,9 @@ import cv2
 import numpy as np
 import pytest
 
-from streetloc.drive import drive_street, stations, street_direction
-from streetloc.io import read_pcd_with_intensity
-from streetloc.params import DriveParams
+from streetloc.config.params import DriveParams
+from streetloc.core.io import read_pcd_with_intensity
+from streetloc.sim.drive import drive_street, stations, street_direction
 
 
 def test_stations_follow_spacing_phase_and_direction():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from streetloc.dror import dror_keep_mask, dror_search_radius
+from streetloc.imaging.dror import dror_keep_mask, dror_search_radius
 
 AZIMUTH_DEG = 1.0  # the project's LiDAR: 360 azimuth steps
 ELEVATIONS_DEG = np.linspace(-15.0, 15.0, 16)

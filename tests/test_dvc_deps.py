@@ -18,17 +18,31 @@ from tests.conftest import ROOT
 STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
 
 
+def _module_files(name: str) -> set[str]:
+    """The files importing dotted ``name`` runs: the module (or package ``__init__``) and the
+    ``__init__.py`` of every package above it."""
+    parts = name.split(".")
+    out = {"/".join(parts[:i]) + "/__init__.py" for i in range(1, len(parts))}
+    leaf = "/".join(parts)
+    for candidate in (f"{leaf}.py", f"{leaf}/__init__.py"):
+        if (ROOT / candidate).is_file():
+            return out | {candidate}
+    return set()
+
+
 def _imports(path: Path) -> set[str]:
     """The streetloc modules a file imports anywhere in it, as repo-relative paths."""
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text())):
         names: list[str] = []
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "streetloc":
-            names = ([f"streetloc.{a.name}" for a in node.names] if node.module == "streetloc"
-                     else [node.module])
+            # `from pkg import mod` imports the submodule pkg.mod; `from mod import name`, mod
+            names = [f"{node.module}.{a.name}" if _module_files(f"{node.module}.{a.name}") else node.module
+                     for a in node.names]
         elif isinstance(node, ast.Import):
             names = [a.name for a in node.names if a.name.split(".")[0] == "streetloc"]
-        out |= {f"{n.replace('.', '/')}.py" for n in names if (ROOT / f"{n.replace('.', '/')}.py").is_file()}
+        for n in names:
+            out |= _module_files(n)
     return out
 
 

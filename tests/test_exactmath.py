@@ -12,14 +12,14 @@ import sys
 import numpy as np
 import pytest
 
-from streetloc import exactmath
+from streetloc.exact import exactmath
 
 PROBE = r"""
 import hashlib
 import numpy as np
-from streetloc import exactmath
-from streetloc.exacttorch import torch
-from streetloc.knn import build_index, query_index
+from streetloc.exact import exactmath
+from streetloc.exact.exacttorch import torch
+from streetloc.place.knn import build_index, query_index
 
 rng = np.random.default_rng(0)
 x, p, u = rng.uniform(-10, 10, 200_000), rng.uniform(1e-3, 100, 200_000), rng.uniform(-1, 1, 200_000)

@@ -1,4 +1,4 @@
-"""The executor (streetloc/executor.py): the same results on local processes and on a real
+"""The executor (streetloc/core/executor.py): the same results on local processes and on a real
 Dask cluster, a cluster that does not answer stops a stage with one line and exit code 2
 before anything is written, and a worker killed mid-task is retried or the stage fails with
 its outputs untouched."""
@@ -19,9 +19,9 @@ import pytest
 import yaml
 from distributed import KilledWorker
 
-from streetloc.executor import ExecutorError, open_executor
-from streetloc.io import atomic_dir
-from streetloc.params import ExecutorParams
+from streetloc.config.params import ExecutorParams
+from streetloc.core.executor import ExecutorError, open_executor
+from streetloc.core.io import atomic_dir
 from tests.conftest import ROOT, SMOKE_PARAMS, params_with
 
 LOCAL_DASK = ExecutorParams(backend="dask", workers=2)
@@ -143,8 +143,8 @@ def test_cnns_trained_on_a_local_dask_cluster_are_byte_identical_to_the_serial_r
     import numpy as np
     import pandas as pd
 
-    from streetloc.params import TrainParams
-    from streetloc.train import _train_task, _TrainTask
+    from streetloc.config.params import TrainParams
+    from streetloc.pipeline.train import _train_task, _TrainTask
 
     rng = np.random.default_rng(0)
     drive = tmp_path / "images"

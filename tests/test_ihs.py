@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from streetloc.ihs import fuse_rgbd, ihs_to_rgb, rgb_to_ihs
+from streetloc.imaging.ihs import fuse_rgbd, ihs_to_rgb, rgb_to_ihs
 
 
 def test_round_trip_of_random_colours():
@@ -53,7 +53,7 @@ def test_blend_weight_zero_is_the_input():
 
 
 def test_closed_form_intensity_swap_equals_the_ihs_round_trip():
-    from streetloc.ihs import ihs_with_intensity
+    from streetloc.imaging.ihs import ihs_with_intensity
 
     rng = np.random.default_rng(3)
     rgb = rng.random((50_000, 3))  # float64: the round trip's own rounding stays far below the tolerance

@@ -110,18 +110,36 @@ def test_the_graph_sees_module_and_function_level_imports(tmp_path: Path):
 
 def test_streetloc_has_no_import_cycle():
     graph = import_graph()
-    assert "streetloc.params" in graph and graph["streetloc.robustness"]  # the package was read
+    assert "streetloc.config.params" in graph and graph["streetloc.pipeline.robustness"]  # the package was read
     cycle = find_cycle(graph)
     assert cycle is None, f"import cycle: {' -> '.join(cycle)}"
 
 
 def test_params_imports_only_light_modules():
     """The schema is imported by nearly every module: it must not pull in the pipeline."""
-    graph, seen, todo = import_graph(), set(), ["streetloc.params"]
+    graph, seen, todo = import_graph(), set(), ["streetloc.config.params"]
     while todo:
         for dep in graph[todo.pop()] - seen:
             seen.add(dep)
             todo.append(dep)
     # conditions' sensor models: pure numpy, no simulation, images or torch
-    assert seen <= {"streetloc.conditions", "streetloc.variants", "streetloc.exactmath",
-                    "streetloc.intensity", "streetloc.weather"}, seen
+    assert seen <= {"streetloc.config.conditions", "streetloc.config.variants", "streetloc.exact.exactmath",
+                    "streetloc.sensor_models.intensity", "streetloc.sensor_models.weather"}, seen
+
+
+def test_no_module_imports_a_stage_module():
+    """Stage modules (``streetloc.pipeline.*``) sit on top: the library below them and the
+    other stages never import one, so a stage's ``deps`` hold only what it uses."""
+    graph = import_graph()
+    stages = {m for m in graph if m.startswith("streetloc.pipeline.")}
+    assert "streetloc.pipeline.localize" in stages
+    offenders = {m: sorted(graph[m] & stages) for m in graph if graph[m] & stages}
+    assert offenders == {}, offenders
+
+
+def test_stage_modules_are_named_as_the_dvc_stages():
+    import yaml
+
+    stages = yaml.safe_load((PACKAGE.parent / "dvc.yaml").read_text())["stages"]
+    modules = {p.stem for p in (PACKAGE / "pipeline").glob("*.py")} - {"__init__"}
+    assert modules == set(stages)

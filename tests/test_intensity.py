@@ -1,4 +1,4 @@
-"""LiDAR intensity: reflectivity, incidence and range (streetloc/intensity.py), on a real scene."""
+"""LiDAR intensity: reflectivity, incidence and range (streetloc/sensor_models/intensity.py), on a real scene."""
 
 import math
 
@@ -6,15 +6,15 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from streetloc.intensity import (
+from streetloc.config.params import LidarParams
+from streetloc.sensor_models.intensity import (
     REFLECTIVITY,
     detection_threshold,
     facade_reflectivity,
     intensity_8bit,
     received_power,
 )
-from streetloc.params import LidarParams
-from streetloc.sensors import Lidar
+from streetloc.sim.sensors import Lidar
 from tests.conftest import add_box
 
 
@@ -87,7 +87,7 @@ def test_intensity_falls_with_range_and_incidence_on_a_real_scene(client):
 
 
 def test_apparent_reflectivity_inverts_the_8bit_intensity_below_saturation():
-    from streetloc.intensity import apparent_reflectivity
+    from streetloc.sensor_models.intensity import apparent_reflectivity
     rho = np.array([0.05, 0.1, 0.3, 0.5])
     r = np.array([9.0, 12.0, 20.0, 29.0])
     i = intensity_8bit(received_power(rho, np.ones(4), r), 5.0)

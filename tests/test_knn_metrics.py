@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from streetloc.knn import knn_search, vote_and_position
-from streetloc.metrics import (
+from streetloc.core.protocols import random_split
+from streetloc.evaluation.metrics import (
     error_distance,
     localization_metrics,
     mean_error_distance,
@@ -10,7 +10,7 @@ from streetloc.metrics import (
     paper_mse,
     recall_at_1,
 )
-from streetloc.protocols import random_split
+from streetloc.place.knn import knn_search, vote_and_position
 
 
 def test_knn_vote_and_weighted_position():
@@ -72,7 +72,7 @@ def test_random_split_is_seeded_and_disjoint():
 
 @pytest.mark.parametrize("kind", ["kdtree", "hnsw"])
 def test_indexes_agree_with_brute_force(kind):
-    from streetloc.knn import IndexSpec
+    from streetloc.place.knn import IndexSpec
 
     rng = np.random.default_rng(0)
     # Features along smooth curves, as a drive's frames are, plus noise.
@@ -90,15 +90,15 @@ def test_indexes_agree_with_brute_force(kind):
 
 
 def test_unknown_index_is_rejected():
-    from streetloc.knn import IndexSpec
+    from streetloc.place.knn import IndexSpec
 
     with pytest.raises(ValueError, match="brute, kdtree, hnsw"):
         knn_search(np.zeros((5, 2)), np.zeros((1, 2)), 1, spec=IndexSpec(kind="annoy"))
 
 
 def test_saved_index_answers_like_the_built_one(tmp_path):
-    from streetloc.io import InputError
-    from streetloc.knn import IndexSpec, build_index, load_index, query_index, save_index
+    from streetloc.core.io import InputError
+    from streetloc.place.knn import IndexSpec, build_index, load_index, query_index, save_index
 
     rng = np.random.default_rng(1)
     db, q = rng.normal(size=(400, 300)), rng.normal(size=(20, 300))

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from torch import nn
 
-from streetloc.cnn import (
+from streetloc.cnn.microbatch import channel_sums, micro_batch_step
+from streetloc.cnn.network import (
     LocalizationCNN,
     TrainConfig,
     images_to_tensor,
@@ -21,9 +22,8 @@ from streetloc.cnn import (
     set_deterministic,
     train_cnn,
 )
-from streetloc.exacttorch import torch
-from streetloc.imagestore import MemoryImages, ScratchFileImages
-from streetloc.microbatch import channel_sums, micro_batch_step
+from streetloc.cnn.training_images import MemoryImages, ScratchFileImages
+from streetloc.exact.exacttorch import torch
 
 try:
     from test_cnn_sparse import sparse_images
@@ -147,7 +147,7 @@ def test_scratch_file_checks_its_size(tmp_path):
 
 PROBE = r"""
 import hashlib, sys, numpy as np
-from streetloc.cnn import TrainConfig, train_cnn
+from streetloc.cnn.network import TrainConfig, train_cnn
 images, labels = np.load(sys.argv[1]), np.load(sys.argv[2])
 model, _ = train_cnn(images, labels, 3, TrainConfig(2, 8, 0.01, 0.9, 0, 2, micro_batch=3))
 print(hashlib.sha256(b"".join(v.numpy().tobytes() for v in model.state_dict().values())).hexdigest())
@@ -173,8 +173,8 @@ def test_train_source_streams_the_same_cnn(batch, tmp_path):
     import cv2
     import pandas as pd
 
-    from streetloc.params import TrainParams
-    from streetloc.train import train_source
+    from streetloc.cnn.training import train_source
+    from streetloc.config.params import TrainParams
 
     images, labels = batch
     (tmp_path / "lidar25d").mkdir()

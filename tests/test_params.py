@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from streetloc.params import Params, ParamsError, load_params, params_from_dict
+from streetloc.config.params import Params, ParamsError, load_params, params_from_dict
 from tests.conftest import ROOT, SMOKE_PARAMS, params_with
 
 

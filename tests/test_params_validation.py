@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from streetloc.params import ParamsError, params_from_dict
+from streetloc.config.params import ParamsError, params_from_dict
 from tests.conftest import ROOT, params_with
 
 # (dotted key to set, bad value, fragment of the expected message: the allowed values or rule)

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from streetloc.pca25d import (
+from streetloc.imaging.pca25d import (
     BeamPattern,
     GroundSpec,
     NoiseSpec,
@@ -15,7 +15,7 @@ from streetloc.pca25d import (
     project_uv,
     symmetric_eigen3,
 )
-from streetloc.sensors import beam_directions
+from streetloc.sensor_models.beams import beam_directions
 
 BEAMS = BeamPattern()
 GROUND = GroundSpec(sensor_height_m=0.55)

@@ -15,7 +15,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from streetloc.io import read_pcd_with_intensity
+from streetloc.core.io import read_pcd_with_intensity
+from streetloc.core.protocols import DriveFrames
 from tests.conftest import ROOT, SMOKE_PARAMS
 
 pytestmark = pytest.mark.slow
@@ -137,7 +138,7 @@ def _drop_column(path: Path, column: str) -> None:
 
 
 def _nan_cloud(path: Path) -> None:
-    from streetloc.io import write_pcd
+    from streetloc.core.io import write_pcd
 
     write_pcd(path, np.array([[1.0, 2.0, 0.5], [np.nan, 1.0, 0.2]]))
 
@@ -236,13 +237,15 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
     """``depth25d`` and ``depth25d_dense`` search the same map wedges with the same model: the
     index is built once and gives both modes the tables they get from an index of their own
     (and the pipeline saved: the localize stage's tables)."""
-    import streetloc.localize as loc
-    from streetloc.params import load_params
-    from streetloc.train import read_index
+    import streetloc.place.localizer as loc
+    from streetloc.config.params import load_params
+    from streetloc.imaging.image_files import read_index
+    from streetloc.imaging.kinds import split_turned_view
+    from streetloc.place.modes import MODES
 
     p = load_params(clone / "params.yaml")
     db, queries = read_index(clone / "data" / "images", "map"), read_index(clone / "data" / "images", "query")
-    assert any(loc.split_turned_view(c)[1] for c in db.columns)  # the turned wedges are in the smoke run
+    assert any(split_turned_view(c)[1] for c in db.columns)  # the turned wedges are in the smoke run
     built_for = []
     real = loc.database_index
     monkeypatch.setattr(loc, "database_index",
@@ -250,10 +253,10 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
     images = clone / "data" / "images"
     model = clone / "models" / "drives_lidar25d_fov.pt"
     shared: dict = {}
-    tables = {name: loc.localize_mode(loc.MODES[name], db, images / "map", queries, images / "query", model,
+    tables = {name: loc.localize_mode(MODES[name], db, images / "map", queries, images / "query", model,
                                       p.localize, built=shared)[0] for name in ("depth25d", "depth25d_dense")}
     assert built_for == ["depth25d"]
-    own = loc.localize_mode(loc.MODES["depth25d_dense"], db, images / "map", queries, images / "query", model,
+    own = loc.localize_mode(MODES["depth25d_dense"], db, images / "map", queries, images / "query", model,
                             p.localize)[0]
     assert built_for == ["depth25d", "depth25d_dense"]
     pd.testing.assert_frame_equal(tables["depth25d_dense"], own)
@@ -266,12 +269,14 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
 def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
     """``localize.icp_threads`` and ``track.icp_threads`` change how many registrations run at
     once, not their results: one thread and three give the tables the stages wrote with two."""
-    from streetloc.localize import ICP_TARGETS, MODES, localize_all, refine_with_icp
-    from streetloc.params import load_params
-    from streetloc.refine import icp_spec
-    from streetloc.track import TrackSpec
-    from streetloc.tracking import read_neighbours, track_all
-    from streetloc.train import read_index
+    from streetloc.config.params import load_params
+    from streetloc.icp.query_icp import refine_with_icp
+    from streetloc.icp.registration import icp_spec
+    from streetloc.imaging.image_files import read_index
+    from streetloc.place.localizer import localize_all
+    from streetloc.place.modes import ICP_TARGETS, MODES
+    from streetloc.tracking.bayes_filter import TrackSpec
+    from streetloc.tracking.drive_tracking import read_neighbours, track_all
 
     p = load_params(clone / "params.yaml")
     assert p.localize.icp_threads == p.track.icp_threads == 2
@@ -279,14 +284,14 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
     db, queries = read_index(images, "map"), read_index(images, "query")
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
-    tables = localize_all(db, raw / "map", images / "map", queries, raw / "query", images / "query",
-                          clone / "models", "drives", p.localize, sensors, modes=("lidar", "depth25d"))
+    database, query = DriveFrames(db, raw / "map", images / "map"), DriveFrames(queries, raw / "query", images / "query")
+    tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors, modes=("lidar", "depth25d"))
     for name in ("lidar_icp", "depth25d_icp"):
         mode = MODES[name]
         saved = (clone / "reports" / "queries" / f"drives_{name}.csv").read_text()
         for threads in (1, 3):
-            table = refine_with_icp(tables[mode.refines], db, raw / "map", queries, raw / "query",
-                                    icp_spec(mode.cloud), targets, True, mode.cloud, sensors, threads)
+            table = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud), targets, True,
+                                    mode.cloud, sensors, threads)
             assert table.to_csv(index=False, float_format="%.6f") == saved, (name, threads)
     near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
                                db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
@@ -294,7 +299,7 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
     assert poses["segment"].nunique() >= 2  # the threads get segments of their own
     for threads in (1, 3):
         spec = TrackSpec(**{**p.track.model_dump(), "icp_threads": threads})
-        tracked = track_all(db, queries, poses, near, spec, raw / "map", raw / "query", sensors, targets)
+        tracked = track_all(database, query, poses, near, spec, sensors, targets)
         for name in ("lidar_icp", "depth25d_icp"):
             saved = (clone / "reports" / "tracked" / f"{name}.csv").read_text()
             assert tracked[name].to_csv(index=False, float_format="%.6f") == saved, (name, threads)
@@ -348,9 +353,9 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
 def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Path):
     """Driving with sensor faults gives the clear drive's trajectory, and frames byte-identical
     to the clear recording faulted afterwards (what the robustness variants do)."""
-    from streetloc.faults import fault_recording
-    from streetloc.params import load_params
-    from streetloc.simulate import simulate
+    from streetloc.config.params import load_params
+    from streetloc.sensor_models.faults import fault_recording
+    from streetloc.sim.recording import simulate
 
     params = load_params(clone / "params.yaml")
     query = params.drives.query.model_copy(update={"lidar_dropout": 0.3, "lidar_range_sigma_m": 0.05,
@@ -370,7 +375,7 @@ def test_faults_act_on_the_recording_not_on_the_drive(clone: Path, tmp_path: Pat
 
 
 def test_same_recording_names_the_sensors_that_changed(clone: Path, tmp_path: Path):
-    from streetloc.faults import same_recording_of
+    from streetloc.sensor_models.faults import same_recording_of
 
     clear = clone / "data" / "raw" / "query"
     copy = tmp_path / "query"
@@ -483,7 +488,7 @@ def test_serial_run_gives_the_same_outputs_as_parallel(clone: Path):
 
 
 def _localize_recorded(clone: Path, drive: Path, out: Path, modes: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "streetloc.recorded", str(drive), "--out", str(out),
+    return subprocess.run([sys.executable, "-m", "streetloc.datasets.recorded", str(drive), "--out", str(out),
                            "--modes", modes], cwd=clone, capture_output=True, text=True, timeout=900)
 
 

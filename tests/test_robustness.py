@@ -2,11 +2,12 @@ import numpy as np
 import pytest
 import yaml
 
-from streetloc.conditions import CONDITIONS, apply_lidar_condition, drive_condition
-from streetloc.faults import fault_camera, fault_lidar, faulted_sensors
-from streetloc.intensity import detection_threshold, received_power
-from streetloc.params import DriveParams, ParamsError, params_from_dict
-from streetloc.variants import variant_overrides
+from streetloc.config.conditions import CONDITIONS, drive_condition
+from streetloc.config.params import DriveParams, ParamsError, params_from_dict
+from streetloc.config.variants import variant_overrides
+from streetloc.sensor_models.faults import fault_camera, fault_lidar, faulted_sensors
+from streetloc.sensor_models.intensity import detection_threshold, received_power
+from streetloc.sensor_models.lidar_condition import apply_lidar_condition
 from tests.conftest import ROOT
 
 

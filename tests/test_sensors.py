@@ -4,9 +4,9 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from streetloc.conditions import CONDITIONS
-from streetloc.params import CameraParams, LidarParams
-from streetloc.sensors import Camera, Lidar, camera_intrinsics, cast_rays, depth_from_buffer
+from streetloc.config.conditions import CONDITIONS
+from streetloc.config.params import CameraParams, LidarParams
+from streetloc.sim.sensors import Camera, Lidar, camera_intrinsics, cast_rays, depth_from_buffer
 from tests.conftest import add_box
 
 
@@ -78,7 +78,7 @@ def test_depth_from_buffer_end_points():
 
 
 def test_vertical_fov_is_derived_from_horizontal():
-    from streetloc.sensors import vertical_fov_deg
+    from streetloc.sim.sensors import vertical_fov_deg
 
     assert vertical_fov_deg(CameraParams(hfov_deg=57.0, width_px=224, height_px=224)) == pytest.approx(57.0)
     v = vertical_fov_deg(CameraParams(hfov_deg=57.0, width_px=640, height_px=480))

@@ -1,4 +1,4 @@
-"""The drive filter (streetloc/track.py) and the wheel odometry (streetloc/odometry.py)."""
+"""The drive filter (streetloc/tracking/bayes_filter.py) and the wheel odometry (streetloc/sim/odometry.py)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from streetloc.odometry import OdometryModel, WheelOdometry, odometry_increment
-from streetloc.track import (
+from streetloc.sim.odometry import OdometryModel, WheelOdometry, odometry_increment
+from streetloc.tracking.bayes_filter import (
     MapViews,
     TrackSpec,
     first_fix_m,
@@ -120,8 +120,8 @@ def test_observation_likelihood_normalises_within_the_frame():
 
 
 def test_a_neighbours_file_without_the_saved_neighbours_is_named(tmp_path):
-    from streetloc.io import InputError
-    from streetloc.tracking import read_neighbours
+    from streetloc.core.io import InputError
+    from streetloc.tracking.drive_tracking import read_neighbours
 
     path = tmp_path / "drives_lidar.npz"
     np.savez(path, query_frames=np.arange(3))
@@ -172,7 +172,7 @@ def test_odometry_noise_is_seeded_and_the_increment_is_in_the_robot_frame():
 
 
 def test_neighbour_views_map_database_rows_to_views_once_each():
-    from streetloc.localize import neighbour_views
+    from streetloc.place.localizer import neighbour_views
 
     n = 10  # map frames; blocks: views, turned views, thinned views, thinned turned views
     idx = np.array([[3, 23, 13, 33, 4], [17, 7, 27, 0, 1]])
@@ -186,7 +186,7 @@ def test_neighbour_views_map_database_rows_to_views_once_each():
 
 def _hold_only(segments, odom, pose, kept, own, hold_m):
     """follow_drive with registration tracking off: the match's registration, else the hold."""
-    from streetloc.icptrack import HELD, FollowSpec, follow_drive
+    from streetloc.tracking.icp_follow import HELD, FollowSpec, follow_drive
 
     def register_match(t):
         return (pose[t], 0.9 if kept[t] else 0.1, bool(kept[t]))
@@ -235,7 +235,7 @@ def _corridor_drive(n=40, step=0.5):
 
 
 def test_registration_tracking_rides_out_a_short_wrong_stretch_of_the_filter():
-    from streetloc.icptrack import FOLLOWED, MATCH, FollowSpec, follow_drive
+    from streetloc.tracking.icp_follow import FOLLOWED, MATCH, FollowSpec, follow_drive
 
     segments, odom, truth = _corridor_drive()
     own = truth.copy()
@@ -262,7 +262,7 @@ def test_registration_tracking_rides_out_a_short_wrong_stretch_of_the_filter():
 
 
 def test_registration_tracking_relocalizes_when_the_filter_disagrees_long_enough():
-    from streetloc.icptrack import FOLLOWED, MATCH, FollowSpec, follow_drive
+    from streetloc.tracking.icp_follow import FOLLOWED, MATCH, FollowSpec, follow_drive
 
     segments, odom, truth = _corridor_drive()
     own = truth.copy()
@@ -285,7 +285,7 @@ def test_registration_tracking_relocalizes_when_the_filter_disagrees_long_enough
 
 
 def test_registration_tracking_is_causal_and_rejects_big_jumps():
-    from streetloc.icptrack import FOLLOWED, FollowSpec, follow_drive
+    from streetloc.tracking.icp_follow import FOLLOWED, FollowSpec, follow_drive
 
     segments, odom, truth = _corridor_drive()
     own = truth.copy()

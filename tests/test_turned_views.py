@@ -17,19 +17,13 @@ import pybullet as pb
 import pytest
 from scipy.spatial import cKDTree
 
-from streetloc.images import (
-    FOV_KINDS,
-    drive_kinds,
-    frame_images,
-    image_specs,
-    split_turned_view,
-    turn_about_z,
-    turned_view_kind,
-)
-from streetloc.localize import MODES, Block, _turned_database, database_blocks
-from streetloc.params import Params
-from streetloc.sensors import Lidar
-from streetloc.simulate import sensors_description
+from streetloc.config.params import Params
+from streetloc.imaging.frames import frame_images, image_specs, turn_about_z
+from streetloc.imaging.kinds import FOV_KINDS, drive_kinds, split_turned_view, turned_view_kind
+from streetloc.place.localizer import Block, _turned_database, database_blocks
+from streetloc.place.modes import MODES
+from streetloc.sim.recording import sensors_description
+from streetloc.sim.sensors import Lidar
 
 YAW = 0.25  # the robot's heading, radians
 TURN_DEG = 5.0  # five of the LiDAR's 1° azimuth steps: the turned scan's rays are the first's

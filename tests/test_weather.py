@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from streetloc import weather
-from streetloc.intensity import received_power
+from streetloc.sensor_models import weather
+from streetloc.sensor_models.intensity import received_power
 
 THRESHOLD = 3.0e-5  # a 10 % Lambertian wall at 30 m, normal incidence, gives 3.5e-5
 MAX_RANGE_M = 30.0

@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
-from streetloc.params import WorldParams
-from streetloc.world import build_city, generate_city, parts_near, street_grid
+from streetloc.config.params import WorldParams
+from streetloc.sim.world import build_city, generate_city, parts_near, street_grid
 
 
 def _aabbs(params: WorldParams) -> list:

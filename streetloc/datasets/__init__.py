@@ -1,0 +1,1 @@
+"""Drives recorded elsewhere, read and localized against the pipeline's map."""

@@ -1,0 +1,60 @@
+"""The localization modes: what each matches (database images → query images), with which CNN,
+and which recording of the query drive it reads."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from streetloc.imaging.kinds import kind_sensor
+
+log = logging.getLogger("streetloc.place.localizer")
+
+
+@dataclass(frozen=True)
+class Mode:
+    kind: str  # "cnn" | "oracle" | "pixels" | "scancontext" | "icp"
+    source: str | None = None  # the CNN's training images
+    database: str | None = None
+    database_back: str | None = None  # the database view facing the other way ("rot180": turn the image)
+    query: str | None = None
+    thinned: str | None = None  # fog-thinned database views (with localize.thinned_views)
+    refines: str | None = None  # icp: the mode whose answers it refines
+    cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
+    turned_views: bool = False  # database also holds the wedges turned by the images' yaw offsets
+
+
+MODES: dict[str, Mode] = {
+    "paper": Mode("cnn", "lidar25d", "lidar25d", None, "fusion"),
+    "lidar": Mode("cnn", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
+    "rgbd": Mode("cnn", "fusion", "fusion", None, "fusion"),
+    "depth25d": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d",
+                     turned_views=True),
+    "depth25d_dense": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d_dense",
+                           turned_views=True),
+    "oracle": Mode("oracle"),
+    # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
+    "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
+    "scancontext": Mode("scancontext"),
+    "lidar_icp": Mode("icp", refines="lidar", cloud="lidar"),
+    # The camera's depth cloud registered against the matched map scan: camera-only ICP.
+    "depth25d_icp": Mode("icp", refines="depth25d", cloud="depth"),
+}
+# The modes whose K nearest views the ``track`` stage filters over a drive.
+DISTANCE_MODES = ("paper", "lidar", "rgbd", "depth25d", "scancontext", "pixels")
+# ... and the ICP modes that refine their tracked estimates.
+TRACKED_MODES = DISTANCE_MODES + tuple(n for n, m in MODES.items() if m.kind == "icp")
+ICP_TARGETS = "icp_targets"  # ``<protocol>_icp_targets.npz``: the map scans as ICP targets
+PIXELS_SIZE = 56  # the `pixels` baseline's downsampled image side
+
+
+def query_sensor(name: str) -> str:
+    """The query-drive recording a mode reads: ``lidar``, ``camera`` or only the ``poses``."""
+    mode = MODES[name]
+    if mode.kind == "icp":
+        return "camera" if mode.cloud == "depth" else "lidar"
+    if mode.kind == "scancontext":
+        return "lidar"
+    if mode.kind == "oracle":
+        return "poses"
+    return kind_sensor(mode.query)

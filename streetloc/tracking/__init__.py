@@ -1,0 +1,1 @@
+"""Localization over a drive: the Bayes filter, registration following, the tracked tables."""
