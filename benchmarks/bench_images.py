@@ -97,7 +97,8 @@ def main() -> None:
 
 def _module_at(rev: str, name: str):
     """``streetloc/imaging/pca25d.py`` as of git revision ``rev``, imported under ``name``."""
-    source = subprocess.run(["git", "show", f"{rev}:streetloc/imaging/pca25d.py"], capture_output=True, text=True,
+    source = subprocess.run(["git", "show", f"{rev}:streetloc/imaging/pca25d.py"], capture_output=True,
+                            text=True,
                             check=True).stdout
     path = Path(tempfile.mkdtemp(prefix="bench_images_")) / f"{name}.py"
     path.write_text(source)

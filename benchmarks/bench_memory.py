@@ -45,7 +45,8 @@ db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_inde
 sensors = json.loads((raw / "map" / "sensors.json").read_text())
 t = time.perf_counter()
 table = localize_all(DriveFrames(db, raw / db_drive, images / db_drive),
-                     DriveFrames(queries, raw / q_drive, images / q_drive), work / "models_street", "drives", lp, sensors, modes=("lidar",))["lidar"]
+                     DriveFrames(queries, raw / q_drive, images / q_drive), work / "models_street", "drives",
+                     lp, sensors, modes=("lidar",))["lidar"]
 wall = time.perf_counter() - t
 digest = hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()[:12]
 print(json.dumps({"wall_s": wall, "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

@@ -12,7 +12,8 @@ stage by stage, each stage in a fresh child process (the names of ``measured.sta
   distance mode's nearest views are saved as the pipeline's ``localize`` stage saves them
   (``localize.write_neighbours``), for the track stages;
 * ``track_street``, ``track_place``: the pipeline's ``track`` stage
-  (``streetloc.tracking.drive_tracking.track_all``, the Bayes filter of ``streetloc.tracking.bayes_filter`` over the map's
+  (``streetloc.tracking.drive_tracking.track_all``, the Bayes filter of
+  ``streetloc.tracking.bayes_filter`` over the map's
   views along the query drive's wheel odometry, with the base params' ``track`` and
   ``odometry`` sections) on ``lidar`` with that CNN, and ``lidar_icp`` refined from the
   tracked ``lidar`` estimate; ``track_baselines``: ``scancontext``. ``oracle`` saves no
@@ -211,7 +212,8 @@ def stage_localize(spec: dict) -> dict:
     modes = tuple(spec["modes"])
     near: dict = {}
     tables = localize_all(DriveFrames(db, raw / db_drive, images / db_drive),
-                          DriveFrames(queries, raw / q_drive, images / q_drive), models, PROTOCOL, lp, sensors, modes=modes, neighbours=near)
+                          DriveFrames(queries, raw / q_drive, images / q_drive), models, PROTOCOL, lp,
+                          sensors, modes=modes, neighbours=near)
     queries_dir, neighbours_dir = work / "queries", work / "neighbours"
     queries_dir.mkdir(exist_ok=True)
     neighbours_dir.mkdir(exist_ok=True)
@@ -248,7 +250,8 @@ def stage_track(spec: dict) -> dict:
                   for name in spec["modes"]}
     # No targets file: the ICP targets of the tracked matches' map frames are built from the map
     # scans, as the study's localize stage builds them for the single-frame matches.
-    tables = track_all(DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive), pd.read_csv(poses_path),
+    tables = track_all(DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive),
+                       pd.read_csv(poses_path),
                        neighbours, TrackSpec(**p.track.model_dump()), sensors, None, False, poses_path)
     tracked_dir = work / "tracked"
     tracked_dir.mkdir(exist_ok=True)

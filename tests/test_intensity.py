@@ -1,4 +1,5 @@
-"""LiDAR intensity: reflectivity, incidence and range (streetloc/sensor_models/intensity.py), on a real scene."""
+"""LiDAR intensity: reflectivity, incidence and range (streetloc/sensor_models/intensity.py), on a
+real scene."""
 
 import math
 

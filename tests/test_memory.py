@@ -86,7 +86,8 @@ def test_images_embedded_in_chunks_give_the_bits_of_one_call(tmp_path, monkeypat
 def test_localize_imports_neither_open3d_nor_scikit_learn():
     """Open3D (150 MB) loads when a cloud is first registered, scikit-learn (90 MB) for a
     KD-tree index only: a process that localizes by CNN features carries neither."""
-    code = ("import sys, streetloc.place.localizer, streetloc.tracking.drive_tracking, streetloc.cnn.training\n"
+    code = ("import sys, streetloc.place.localizer, streetloc.tracking.drive_tracking, "
+            "streetloc.cnn.training\n"
             "print(sorted(m for m in ('open3d', 'sklearn') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"

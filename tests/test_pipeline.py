@@ -284,13 +284,16 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
     db, queries = read_index(images, "map"), read_index(images, "query")
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
-    database, query = DriveFrames(db, raw / "map", images / "map"), DriveFrames(queries, raw / "query", images / "query")
-    tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors, modes=("lidar", "depth25d"))
+    database = DriveFrames(db, raw / "map", images / "map")
+    query = DriveFrames(queries, raw / "query", images / "query")
+    tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors,
+                          modes=("lidar", "depth25d"))
     for name in ("lidar_icp", "depth25d_icp"):
         mode = MODES[name]
         saved = (clone / "reports" / "queries" / f"drives_{name}.csv").read_text()
         for threads in (1, 3):
-            table = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud), targets, True,
+            table = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud), targets,
+                                    True,
                                     mode.cloud, sensors, threads)
             assert table.to_csv(index=False, float_format="%.6f") == saved, (name, threads)
     near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),

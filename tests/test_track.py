@@ -1,4 +1,5 @@
-"""The drive filter (streetloc/tracking/bayes_filter.py) and the wheel odometry (streetloc/sim/odometry.py)."""
+"""The drive filter (streetloc/tracking/bayes_filter.py) and the wheel odometry
+(streetloc/sim/odometry.py)."""
 
 from __future__ import annotations
 

@@ -481,7 +481,7 @@ def extract_features(model: LocalizationCNN, images: np.ndarray, layer: str = "p
         raise ValueError(f"layer must be one of {FEATURE_LAYERS}, got {layer!r}")
     if network is not None and isinstance(network, SparseInputNetwork) != sparse_input:
         raise ValueError(f"network is a {type(network).__name__}, but sparse_input={sparse_input}")
-    if any(m.training for m in model.modules()):  # eval() itself costs a single query 0.1 ms
+    if any(m.training for m in model.modules()):  # eval() walks every module: only when needed
         model.eval()
     net = inference_network(model, sparse_input) if network is None else network
     out = []

@@ -1,1 +1,2 @@
-"""Configuration: the typed ``params.yaml`` schema, the robustness variant names and the named weather and light conditions (figures only, no physics)."""
+"""Configuration: the typed ``params.yaml`` schema, the robustness variant names and the named
+weather and light conditions (figures only, no physics)."""

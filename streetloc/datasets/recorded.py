@@ -153,8 +153,10 @@ def localize_recorded_drive(drive_dir: Path, out_dir: Path, params: Params, mode
             for kind, img in frame_images(points, rgb, depth, specs, kinds).items():
                 write_rgb_png(tmp / "images" / kind / f"{int(frame):06d}.png", img)
         near: dict = {}
-        database, query = DriveFrames(db, raw / "map", images / "map"), DriveFrames(queries, drive_dir, tmp / "images")
-        tables = localize_all(database, query, project / "models", "drives", params.localize, sensors, features,
+        database = DriveFrames(db, raw / "map", images / "map")
+        query = DriveFrames(queries, drive_dir, tmp / "images")
+        tables = localize_all(database, query, project / "models", "drives", params.localize, sensors,
+                              features,
                               reuse_indexes=True, modes=modes, neighbours=near)
         tracked = {}
         if odometry:

@@ -5,17 +5,15 @@ oneMKL, torch's BLAS and LAPACK on x86-64, picks its kernels per CPU (AVX2, AVX-
 its conditional numerical reproducibility (CNR) mode pins one code branch. Of its branches
 only ``COMPATIBLE`` (SSE2) holds on every x86-64 CPU, Intel's and others' (the AVX2 and
 AVX-512 branches exist on Intel CPUs only; elsewhere MKL silently falls back to its
-CPU-dependent choice), so that is the one pinned: a training epoch takes about 26 % longer
-than on the AVX2 branch (``benchmarks/bench_cnn.py --part kernels``). CNR also wants a fixed
+CPU-dependent choice), so that is the one pinned, at a cost in speed that
+``benchmarks/bench_cnn.py --part kernels`` measures (docs/benchmarks.md). CNR also wants a fixed
 thread count (``train.threads``) and aligned arrays (torch allocates 64-byte-aligned;
 ``knn`` copies numpy arrays into torch tensors). MKL reads ``MKL_CBWR`` at its first call,
 so it is set here, before any torch operation runs (``tests/test_exactmath.py``: an AVX-512
 machine capped at AVX2 by ``MKL_ENABLE_INSTRUCTIONS`` gives other GEMM bits without it, the
 same with it).
 oneDNN (mkldnn) and NNPACK choose kernels and blockings by CPU and have no such mode, so
-they are switched off (little on their own now: torch's defaults train an epoch about 3 %
-faster than the AVX2 branch; the pins together cost the pipeline about 14 %,
-``benchmarks/bench_pins.py``):
+they are switched off (the pins' cost per stage: ``benchmarks/bench_pins.py``):
 convolutions run as ATen's im2col + MKL GEMM, and ATen's own vectorised loops give the
 same bits at every ``ATEN_CPU_CAPABILITY``.
 """

@@ -181,7 +181,8 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         "## Comparison (like the paper's Table III)",
         "Our rows: `drives` protocol (database: the map drive; queries: a separate drive 1 m to the side, "
         "half a spacing shifted, two streets driven the other way), one frame at a time; the `tracked` "
-        "rows filter the same matches over the drive (`drives_tracked`, `streetloc/tracking/bayes_filter.py`). Accuracy: "
+        "rows filter the same matches over the drive (`drives_tracked`, "
+        "`streetloc/tracking/bayes_filter.py`). Accuracy: "
         "street classification. Mean error: MED (eq. 10). MSE: eq. 12 on the street votes (tracked: on "
         "the posterior's mass per street; see `streetloc/evaluation/metrics.py`).",
         _md_table(table3),

@@ -41,7 +41,8 @@ def run_track_stage(spec: TrackSpec, raw_dir: Path, images_dir: Path, queries_di
     targets = features_dir / f"drives_{ICP_TARGETS}.npz"
     if not targets.is_file():
         raise InputError(f"{targets}: missing (run the localize stage first)")
-    tables = track_all(DriveFrames(db, raw_dir / "map"), DriveFrames(queries, raw_dir / "query"), poses["query"],
+    tables = track_all(DriveFrames(db, raw_dir / "map"), DriveFrames(queries, raw_dir / "query"),
+                       poses["query"],
                        neighbours, spec, sensors, targets, True, raw_dir / "query" / "poses.csv")
     with atomic_dir(tracked_dir) as tmp_k, atomic_dir(trajectories_dir) as tmp_t:
         for name, table in tables.items():

@@ -382,7 +382,8 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
             model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
             if model_file is not None and not model_file.is_file():
                 raise InputError(f"{model_file}: missing (run the train stage first)")
-            tables[name], near = localize_mode(mode, db, database.images, queries, query.images, model_file, p,
+            tables[name], near = localize_mode(mode, db, database.images, queries, query.images,
+                                               model_file, p,
                                                index_file, reuse_indexes, built)
         if neighbours is not None and name in DISTANCE_MODES and near is not None:
             neighbours[name] = near
