@@ -46,8 +46,9 @@ def run_evaluate_stage(queries_dir: Path, tracked_dir: Path, metrics_path: Path,
                                       columns={"true_street": "actual", "pred_street": "predicted"}
                                   ).to_csv(index=False))
         drives = {m: tables[("drives", m)] for m in MODES}
-        confusion_figure(drives, tmp / "confusion.png")
+        city = generate_city(world_params)
+        confusion_figure(drives, tmp / "confusion.png", {s.index: s.name for s in city.streets})
         error_cdf_figure(drives, tmp / "error_cdf.png")
-        trajectory_map_figure(generate_city(world_params), drives, tmp / "trajectories.png")
+        trajectory_map_figure(city, drives, tmp / "trajectories.png")
     atomic_write_text(metrics_path, to_json(metrics))
     atomic_write_text(per_street_path, pd.DataFrame(per_street).to_csv(index=False))

@@ -43,12 +43,34 @@ SCAN_CONTEXT_NOTE = (
     "C++ code's sector-key pre-alignment, which only saves time, is left out.")
 
 
-def _md_table(df: pd.DataFrame) -> str:
-    cols = list(df.columns)
+def _md_table(df: pd.DataFrame, fmt: str = "{:.3f}") -> str:
+    cols = [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for row in df.itertuples(index=False):  # per-column types: integer columns print as integers
-        lines.append("| " + " | ".join(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row) + " |")
+        lines.append("| " + " | ".join(fmt.format(v) if isinstance(v, float) else str(v) for v in row) + " |")
     return "\n".join(lines)
+
+
+PER_STREET_METRICS = (("street_accuracy", "Street accuracy", "{:.3f}"),
+                      ("med_m", "Mean error (MED, m)", "{:.2f}"))
+
+
+def per_street_tables(per_street: pd.DataFrame, protocol: str = "drives") -> list[str]:
+    """One markdown table per metric in ``PER_STREET_METRICS``: a row per mode (in the order
+    the evaluate stage wrote them) and a column per street headed by its number and name
+    (``1 Cedar Avenue``), so that a reader compares the modes down a column and the streets
+    along a row; each table under its metric's heading line."""
+    rows = per_street[per_street["protocol"] == protocol]
+    modes = list(dict.fromkeys(rows["mode"]))
+    streets = rows[["street", "street_name"]].drop_duplicates().sort_values("street")
+    headers = {s: f"{s} {n}" for s, n in zip(streets["street"], streets["street_name"])}
+    out = []
+    for metric, title, fmt in PER_STREET_METRICS:
+        table = (rows.pivot(index="mode", columns="street", values=metric)
+                 .reindex(index=modes, columns=list(headers)).rename(columns=headers))
+        table.columns.name = None
+        out += [f"{title}:", _md_table(table.rename_axis("mode").reset_index(), fmt)]
+    return out
 
 
 def _reading(m: dict) -> str:
@@ -169,10 +191,6 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
     for protocol, modes in metrics.items():
         for mode, v in modes.items():
             full.append({"protocol": protocol, "mode": mode, **v})
-    ps = per_street[per_street["protocol"] == "drives"].pivot_table(
-        index=["street", "street_name"], columns="mode", values=["street_accuracy", "paper_mse"]).round(3)
-    ps.columns = [f"{a} ({b})" for a, b in ps.columns]
-    ps = ps.reset_index().rename(columns={"street_name": "name"})
     sections = [
         "# streetloc report",
         "Outdoor localization of a 4-wheel robot from 3D data, reproducing *Outdoor Localization of "
@@ -192,7 +210,7 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         "## All metrics",
         _md_table(pd.DataFrame(full)),
         "## Per street (like the paper's Table II), `drives` protocol",
-        _md_table(ps),
+        *per_street_tables(per_street),
         *(_robustness_section(json.loads(robustness_path.read_text()))
           if robustness_path is not None and robustness_path.is_file() else []),
         *(_scale_section(knn_csv) if knn_csv is not None else []),
