@@ -10,8 +10,7 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_evaluate_stage(Path("reports/queries"), Path("reports/tracked"), Path("reports/metrics.json"),
-                           Path("reports/per_street.csv"), Path("reports/evaluate"), params.world,
-                           Path("reports/headline.json"))
+                           Path("reports/per_street.csv"), Path("reports/evaluate"), params.world)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -10,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from streetloc.core.io import InputError
+
+log = logging.getLogger("streetloc.cnn.training")
 
 
 def read_index(images_dir: Path, drive: str) -> pd.DataFrame:
