@@ -277,99 +277,147 @@ stages:
         cache: false
     - reports/per_street.csv:
         cache: false
-    metrics:
     - reports/metrics.json:
         cache: false
-  robustness:
-    cmd: python stages/robustness.py
-    deps:
-    - stages/robustness.py
-    - data/raw/map
-    - data/raw/query
-    - data/images/map
-    - data/features
-    - reports/queries
-    - reports/tracked
-    - models
-    - streetloc/__init__.py
-    - streetloc/cnn/__init__.py
-    - streetloc/cnn/microbatch.py
-    - streetloc/cnn/network.py
-    - streetloc/cnn/training.py
-    - streetloc/cnn/training_images.py
-    - streetloc/config/__init__.py
-    - streetloc/config/conditions.py
-    - streetloc/config/params.py
-    - streetloc/config/variants.py
-    - streetloc/core/__init__.py
-    - streetloc/core/entry.py
-    - streetloc/core/executor.py
-    - streetloc/core/io.py
-    - streetloc/core/logs.py
-    - streetloc/core/protocols.py
-    - streetloc/evaluation/__init__.py
-    - streetloc/evaluation/metrics.py
-    - streetloc/evaluation/tables.py
-    - streetloc/exact/__init__.py
-    - streetloc/exact/exactmath.py
-    - streetloc/exact/exacttorch.py
-    - streetloc/icp/__init__.py
-    - streetloc/icp/query_icp.py
-    - streetloc/icp/registration.py
-    - streetloc/imaging/__init__.py
-    - streetloc/imaging/depth25d.py
-    - streetloc/imaging/dror.py
-    - streetloc/imaging/frames.py
-    - streetloc/imaging/ihs.py
-    - streetloc/imaging/image_files.py
-    - streetloc/imaging/kinds.py
-    - streetloc/imaging/pca25d.py
-    - streetloc/pipeline/__init__.py
-    - streetloc/pipeline/robustness.py
-    - streetloc/place/__init__.py
-    - streetloc/place/knn.py
-    - streetloc/place/localizer.py
-    - streetloc/place/modes.py
-    - streetloc/place/scancontext.py
-    - streetloc/sensor_models/__init__.py
-    - streetloc/sensor_models/beams.py
-    - streetloc/sensor_models/camera_condition.py
-    - streetloc/sensor_models/faults.py
-    - streetloc/sensor_models/intensity.py
-    - streetloc/sensor_models/lidar_condition.py
-    - streetloc/sensor_models/weather.py
-    - streetloc/sim/__init__.py
-    - streetloc/sim/controller.py
-    - streetloc/sim/drive.py
-    - streetloc/sim/odometry.py
-    - streetloc/sim/recording.py
-    - streetloc/sim/robot.py
-    - streetloc/sim/sensors.py
-    - streetloc/sim/world.py
-    - streetloc/tracking/__init__.py
-    - streetloc/tracking/bayes_filter.py
-    - streetloc/tracking/drive_tracking.py
-    - streetloc/tracking/icp_follow.py
-    params:
-    - world
-    - robot
-    - lidar
-    - camera
-    - controller
-    - drives.query
-    - sim
-    - odometry
-    - images
-    - localize
-    - track
-    - train.seed
-    - train.threads
-    - robustness
-    - executor
-    outs:
-    - data/robustness
-    - reports/robustness:
+    metrics:
+    - reports/headline.json:
         cache: false
+  record_variant:
+    foreach: ${robustness.variants}
+    do:
+      cmd: python stages/record_variant.py ${item}
+      deps:
+      - stages/record_variant.py
+      - data/raw/query
+      - streetloc/__init__.py
+      - streetloc/config/__init__.py
+      - streetloc/config/conditions.py
+      - streetloc/config/params.py
+      - streetloc/config/variants.py
+      - streetloc/core/__init__.py
+      - streetloc/core/entry.py
+      - streetloc/core/executor.py
+      - streetloc/core/io.py
+      - streetloc/core/logs.py
+      - streetloc/core/stage_times.py
+      - streetloc/core/variant_files.py
+      - streetloc/exact/__init__.py
+      - streetloc/exact/exactmath.py
+      - streetloc/imaging/__init__.py
+      - streetloc/imaging/depth25d.py
+      - streetloc/imaging/dror.py
+      - streetloc/imaging/frames.py
+      - streetloc/imaging/ihs.py
+      - streetloc/imaging/kinds.py
+      - streetloc/imaging/pca25d.py
+      - streetloc/pipeline/__init__.py
+      - streetloc/pipeline/record_variant.py
+      - streetloc/place/__init__.py
+      - streetloc/place/modes.py
+      - streetloc/sensor_models/__init__.py
+      - streetloc/sensor_models/beams.py
+      - streetloc/sensor_models/camera_condition.py
+      - streetloc/sensor_models/faults.py
+      - streetloc/sensor_models/intensity.py
+      - streetloc/sensor_models/lidar_condition.py
+      - streetloc/sensor_models/weather.py
+      - streetloc/sim/__init__.py
+      - streetloc/sim/controller.py
+      - streetloc/sim/drive.py
+      - streetloc/sim/odometry.py
+      - streetloc/sim/recording.py
+      - streetloc/sim/robot.py
+      - streetloc/sim/sensors.py
+      - streetloc/sim/world.py
+      params:
+      - world
+      - robot
+      - lidar
+      - camera
+      - controller
+      - drives.query
+      - sim
+      - odometry
+      - images
+      - executor
+      outs:
+      - data/robustness/${item}
+      # Committed (cache: false), which also keeps DVC from restoring a killed run from its run
+      # cache instead of running it again (the run clears the partial temporary left beside).
+      - reports/robustness_modes/${item}.json:
+          cache: false
+  localize_variant:
+    foreach: ${robustness.variants}
+    do:
+      cmd: python stages/localize_variant.py ${item}
+      deps:
+      - stages/localize_variant.py
+      - data/robustness/${item}
+      - reports/robustness_modes/${item}.json
+      - data/raw/map/sensors.json
+      - data/raw/query/poses.csv
+      - data/images/map/index.csv
+      - data/features
+      - reports/queries
+      - reports/tracked
+      - models
+      - streetloc/__init__.py
+      - streetloc/cnn/__init__.py
+      - streetloc/cnn/microbatch.py
+      - streetloc/cnn/network.py
+      - streetloc/cnn/training.py
+      - streetloc/cnn/training_images.py
+      - streetloc/config/__init__.py
+      - streetloc/config/conditions.py
+      - streetloc/config/params.py
+      - streetloc/config/variants.py
+      - streetloc/core/__init__.py
+      - streetloc/core/entry.py
+      - streetloc/core/io.py
+      - streetloc/core/logs.py
+      - streetloc/core/protocols.py
+      - streetloc/core/stage_times.py
+      - streetloc/core/variant_files.py
+      - streetloc/evaluation/__init__.py
+      - streetloc/evaluation/metrics.py
+      - streetloc/evaluation/tables.py
+      - streetloc/exact/__init__.py
+      - streetloc/exact/exactmath.py
+      - streetloc/exact/exacttorch.py
+      - streetloc/icp/__init__.py
+      - streetloc/icp/query_icp.py
+      - streetloc/icp/registration.py
+      - streetloc/imaging/__init__.py
+      - streetloc/imaging/depth25d.py
+      - streetloc/imaging/dror.py
+      - streetloc/imaging/image_files.py
+      - streetloc/imaging/kinds.py
+      - streetloc/imaging/pca25d.py
+      - streetloc/pipeline/__init__.py
+      - streetloc/pipeline/localize_variant.py
+      - streetloc/place/__init__.py
+      - streetloc/place/knn.py
+      - streetloc/place/localizer.py
+      - streetloc/place/modes.py
+      - streetloc/place/scancontext.py
+      - streetloc/sensor_models/__init__.py
+      - streetloc/sensor_models/beams.py
+      - streetloc/sensor_models/intensity.py
+      - streetloc/sim/__init__.py
+      - streetloc/sim/odometry.py
+      - streetloc/sim/world.py
+      - streetloc/tracking/__init__.py
+      - streetloc/tracking/bayes_filter.py
+      - streetloc/tracking/drive_tracking.py
+      - streetloc/tracking/icp_follow.py
+      params:
+      - localize
+      - track
+      - train.seed
+      - train.threads
+      outs:
+      - reports/robustness/${item}.json:
+          cache: false
   robustness_summary:
     cmd: python stages/robustness_summary.py
     deps:
@@ -396,12 +444,14 @@ stages:
     - streetloc/sim/figures.py
     - streetloc/sim/world.py
     params:
-    - robustness
+    - robustness.variants
     outs:
     - reports/robustness_plots:
         cache: false
-    metrics:
     - reports/robustness.json:
+        cache: false
+    metrics:
+    - reports/robustness_headline.json:
         cache: false
   report:
     cmd: python stages/report.py

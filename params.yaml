@@ -128,7 +128,7 @@ images:                       # PCA 2.5D images, IHS fusion, depth-to-2.5D (pape
   beam_tolerance_deg: 0.3     # a depth pixel's largest angle from a LiDAR beam
   thinned_mor_m: 40.0         # fog-thinned LiDAR views: the scans in fog of this MOR (m); 0: none
   fov_yaw_offsets_deg: [-5.0, -2.5, 2.5, 5.0]  # map camera-view wedges also cut turned by these yaws (deg, left +)
-  dror: false                 # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018; README)
+  dror: false                 # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018; docs/images.md)
   dror_radius_multiplier: 3.0 # search radius: max(dror_min_radius_m, multiplier · range · azimuth step)
   dror_min_neighbours: 3
   dror_min_radius_m: 0.04
@@ -145,7 +145,7 @@ train:                        # the Table I CNN (paper II-K)
   threads: 2                  # fixed torch thread count (determinism)
   split_train_fraction: 0.7   # the random70 protocol: the paper's 70/30 split of the map drive
   split_seed: 0
-  micro_batch: 0              # > 0: training steps this many images at a time (memory; README city scale)
+  micro_batch: 0              # > 0: training steps this many images at a time (memory; docs/scale_and_memory.md)
   stream_images: false        # true: training images read per mini-batch from a scratch file
 
 localize:                     # CNN features + K-NN (paper II-D)
@@ -159,8 +159,8 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_m: 32
   hnsw_ef_construction: 80
   hnsw_ef_search: 64
-  low_memory: false           # true: freed memory back to the system at once (peak RSS; README city scale)
-  track_neighbours: 1         # nearest views kept per query for the track stage (1: measured best, README)
+  low_memory: false           # true: freed memory back to the system at once (peak RSS; docs/scale_and_memory.md)
+  track_neighbours: 1         # nearest views kept per query for the track stage (1: measured best, docs/tracking.md)
   icp_threads: 2              # threads registering the ICP modes' queries at once (same tables whatever it is)
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/tracking/bayes_filter.py)
@@ -175,11 +175,10 @@ track:                        # Bayes filter over the map's views along each dri
   icp_relocalize_m: 5.0       # ... until it has disagreed with the filter's estimate this many metres: re-localize
   icp_threads: 2              # threads tracking the ICP modes' street drives at once (same tables whatever it is)
 
-robustness:                   # query-drive variants against the clear map (streetloc/pipeline/robustness.py)
+robustness:                   # query-drive variants against the clear map (dvc.yaml: record_variant, localize_variant)
   variants: [rain, fog, dusk, night, fog_mor50, fog_mor30, fog_mor20, rain_5mmh, rain_25mmh, rain_50mmh,
              dropout_10, dropout_25, dropout_50, noise_2cm, noise_5cm, noise_10cm,
              exposure_x0.25, exposure_x0.5, exposure_x2, blackout]
-  workers: 2                  # processes; each variant runs wholly in one
 
 executor:                     # where independent tasks run (streetloc/core/executor.py); outputs are the same
   backend: processes          # processes (local, each stage's workers param) | dask (a Dask cluster)

@@ -86,13 +86,18 @@ def variant_kind(name: str) -> str:
     return "lidar_fault" if any(k.startswith("lidar_") for k in overrides) else "camera_fault"
 
 
-def run_stage(workdir: Path, stage: str, config: str) -> tuple[float, float]:
-    """(wall s, CPU s) of one run of ``stages/<stage>.py`` in ``workdir``."""
+def run_stage(workdir: Path, stage: str, config: str, variants: list[str] = ()) -> tuple[float, float]:
+    """(wall s, CPU s) of one run of ``stages/<stage>.py`` in ``workdir``; ``robustness``: the
+    ``record_variant`` and ``localize_variant`` stages of each of ``variants``."""
+    if stage == "robustness":
+        runs = [run_stage(workdir, f"{kind}_variant", config, [v]) for v in variants
+                for kind in ("record", "localize")]
+        return sum(w for w, _ in runs), sum(c for _, c in runs)
     env = {**os.environ, "PYTHONPATH": str(workdir)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", FREE if config == "free" else PINNED, f"stages/{stage}.py"],
-                          cwd=workdir, env=env, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", FREE if config == "free" else PINNED, f"stages/{stage}.py",
+                           *variants], cwd=workdir, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -101,12 +106,13 @@ def run_stage(workdir: Path, stage: str, config: str) -> tuple[float, float]:
     return wall, cpu
 
 
-def restore(workdir: Path, stage: str) -> None:
+def restore(workdir: Path, stage: str, variants: list[str] = ()) -> None:
     """The stage's pinned outputs back: the cached ones from the DVC cache, the small
     reports (``cache: false``, committed) from git."""
     dvc = Path(sys.executable).parent / "dvc"
     subprocess.run(["git", "checkout", "-q", "--", "reports"], cwd=workdir, check=True)
-    subprocess.run([str(dvc), "checkout", "--force", "-q", stage], cwd=workdir, check=True,
+    targets = [f"record_variant@{v}" for v in variants] if stage == "robustness" else [stage]
+    subprocess.run([str(dvc), "checkout", "--force", "-q", *targets], cwd=workdir, check=True,
                    env={**os.environ, "PATH": f"{dvc.parent}{os.pathsep}{os.environ['PATH']}"})
 
 
@@ -139,15 +145,15 @@ def main() -> None:
                 params_path.write_text(yaml.safe_dump(data, sort_keys=False))
             for r in range(args.repeats):
                 for config in (("pinned", "free") if r % 2 == 0 else ("free", "pinned")):
-                    runs[config].append(run_stage(workdir, stage, config))
+                    runs[config].append(run_stage(workdir, stage, config, subset))
                     if config == "free":
-                        restore(workdir, stage)
+                        restore(workdir, stage, subset)
                     wall, cpu = runs[config][-1]
                     print(f"  {stage} {config}: {wall:.1f} s wall, {cpu:.1f} s CPU", flush=True)
         finally:
             params_path.write_text(original)
         if stage == "robustness":
-            restore(workdir, stage)
+            restore(workdir, stage, subset)
         med = {c: (statistics.median(w for w, _ in v), statistics.median(u for _, u in v))
                for c, v in runs.items()}
         rows.append((stage, med))

@@ -58,7 +58,7 @@ regenerate the committed results:
 0.25 km² city runs in about 25 minutes on two cores; without it, about four times that.)
 
 Memory (``--memory``): ``lean`` (default) sets ``train.micro_batch`` 8, ``train.stream_images``
-and ``localize.low_memory`` (README, city scale: the same CNN to float rounding, every stage
+and ``localize.low_memory`` (docs/scale_and_memory.md: the same CNN to float rounding, every stage
 within 1 GiB at 0.25 km²); ``base`` runs the base params' values.
 
 A quick check of the script itself, on the smoke configuration (a few minutes):
@@ -353,7 +353,7 @@ def size_params(base: dict, streets: int, side_m: float, args: argparse.Namespac
             drives.setdefault(drive, {})["spacing_m"] = float(args.spacing)
     if args.epochs is not None:
         d.setdefault("train", {})["epochs"] = args.epochs
-    if args.memory == "lean":  # README, city scale: the same CNN to float rounding, a smaller peak
+    if args.memory == "lean":  # docs/scale_and_memory.md: the same CNN to float rounding, a smaller peak
         d.setdefault("train", {}).update({"micro_batch": LEAN_MICRO_BATCH, "stream_images": True})
         d.setdefault("localize", {})["low_memory"] = True
     if args.workers is not None:

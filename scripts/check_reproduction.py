@@ -1,11 +1,17 @@
 """Check that the pipeline just run reproduced the committed results bit for bit.
 
-Compares the workspace's ``dvc.lock`` with the committed one (``git show
+A fresh clone's ``dvc repro`` skips every stage whose outputs are all committed to git
+(``cache: false``: ``track``, ``evaluate``, the ``localize_variant@…`` stages,
+``robustness_summary``, ``report``) once its inputs reproduce, so it never runs them. With
+``--rerun-committed`` those stages are first executed again (``dvc repro --force
+--single-item``, in ``dvc.yaml`` order), so that every stage's outputs are made on this machine.
+
+Then compares the workspace's ``dvc.lock`` with the committed one (``git show
 HEAD:dvc.lock``: every stage's deps, params and outs, hashes included) and the
 headline metrics of ``reports/metrics.json`` and ``reports/robustness.json``
 with the committed ones; prints what differs and exits 1 if anything does.
 
-    python scripts/check_reproduction.py [--rev HEAD]
+    python scripts/check_reproduction.py [--rev HEAD] [--rerun-committed]
 """
 
 from __future__ import annotations
@@ -56,10 +62,29 @@ def metric_differences(name: str, old: dict, new: dict) -> list[str]:
     return out
 
 
+def committed_output_stages(stages) -> list[str]:
+    """The names of the stages (DVC ``Stage`` objects, in ``dvc.yaml`` order) whose outputs,
+    metrics and plots are all uncached: the ones a fresh clone finds complete and skips."""
+    return [s.addressing for s in stages if s.cmd and s.outs and not any(o.use_cache for o in s.outs)]
+
+
+def rerun_committed_stages() -> None:
+    from dvc.repo import Repo
+
+    with Repo() as repo:
+        names = committed_output_stages(repo.index.stages)
+    print(f"re-executing the {len(names)} stages with committed outputs: {' '.join(names)}", flush=True)
+    subprocess.run(["dvc", "repro", "--force", "--single-item", *names], check=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rev", default="HEAD")
+    ap.add_argument("--rerun-committed", action="store_true",
+                    help="first execute again the stages a fresh clone skips (their outputs are in git)")
     args = ap.parse_args()
+    if args.rerun_committed:
+        rerun_committed_stages()
     problems = lock_differences(yaml.safe_load(committed(args.rev, "dvc.lock")),
                                 yaml.safe_load(open("dvc.lock").read()))
     for path in ("reports/metrics.json", "reports/robustness.json"):

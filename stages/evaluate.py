@@ -10,7 +10,8 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_evaluate_stage(Path("reports/queries"), Path("reports/tracked"), Path("reports/metrics.json"),
-                           Path("reports/per_street.csv"), Path("reports/evaluate"), params.world)
+                           Path("reports/per_street.csv"), Path("reports/evaluate"), params.world,
+                           Path("reports/headline.json"))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ def main() -> None:
     with exit_on_input_error():
         run_robustness_summary(params.robustness.variants, Path("reports/metrics.json"),
                                Path("reports/robustness"), Path("reports/robustness.json"),
-                               Path("reports/robustness_plots"))
+                               Path("reports/robustness_plots"), Path("reports/robustness_headline.json"))
 
 
 if __name__ == "__main__":

@@ -146,7 +146,7 @@ train:                        # the Table I CNN (paper II-K)
   threads: 2                  # fixed torch thread count (determinism)
   split_train_fraction: 0.7   # the random70 protocol: the paper's 70/30 split of the map drive
   split_seed: 0
-  micro_batch: 0              # > 0: training steps this many images at a time (memory; README city scale)
+  micro_batch: 0              # > 0: training steps this many images at a time (memory; docs/scale_and_memory.md)
   stream_images: false        # true: training images read per mini-batch from a scratch file
 
 localize:                     # CNN features + K-NN (paper II-D)
@@ -160,7 +160,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_m: 32
   hnsw_ef_construction: 80
   hnsw_ef_search: 64
-  low_memory: false           # true: freed memory back to the system at once (peak RSS; README city scale)
+  low_memory: false           # true: freed memory back to the system at once (peak RSS; docs/scale_and_memory.md)
   track_neighbours: 100       # nearest views kept per query for the track stage
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/tracking/bayes_filter.py)
@@ -174,9 +174,8 @@ track:                        # Bayes filter over the map's views along each dri
   icp_follow_step_m: 0.5
   icp_relocalize_m: 5.0
 
-robustness:                   # query-drive variants against the clear map (streetloc/pipeline/robustness.py)
+robustness:                   # query-drive variants against the clear map (dvc.yaml: record_variant, localize_variant)
   variants: [fog_mor30, dropout_25, blackout]
-  workers: 2                  # processes; each variant runs wholly in one
 
 executor:                     # where independent tasks run (streetloc/core/executor.py); outputs are the same
   backend: processes          # processes (local, each stage's workers param) | dask (a Dask cluster)

@@ -27,3 +27,23 @@ def test_a_changed_output_hash_or_headline_metric_is_reported():
     new = {"drives": {"lidar": {"street_accuracy": 0.99, "med_m": 1.1, "recall1_5m": 1.0}}}
     assert check.metric_differences("metrics.json", old, new) == [
         "metrics.json: drives.lidar.street_accuracy: committed 1.0, reproduced 0.99"]
+
+
+def test_the_stages_a_fresh_clone_skips_are_those_with_committed_outputs_only():
+    from types import SimpleNamespace as S
+
+    def stage(name: str, *cached: bool, cmd: str = "python x.py"):
+        return S(addressing=name, cmd=cmd, outs=[S(use_cache=c) for c in cached])
+
+    stages = [stage("simulate", True, False), stage("track", False, False), stage("data.dvc", True, cmd=""),
+              stage("localize_variant@fog", False), stage("report", False), stage("nothing_out")]
+    assert check.committed_output_stages(stages) == ["track", "localize_variant@fog", "report"]
+
+
+def test_the_committed_pipeline_has_its_skipped_stages_named():
+    from dvc.repo import Repo
+
+    with Repo(str(ROOT)) as repo:
+        names = check.committed_output_stages(repo.index.stages)
+    assert {"track", "evaluate", "robustness_summary", "report"} <= set(names)
+    assert not {"simulate", "images", "train", "localize"} & set(names)

@@ -18,6 +18,16 @@ from tests.conftest import ROOT
 STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
 
 
+def stage_body(stage: str) -> dict:
+    """A stage's definition; for a ``foreach`` stage, the one its every item is generated from."""
+    body = STAGES[stage]
+    return body["do"] if "foreach" in body else body
+
+
+def stage_script(stage: str) -> str:
+    return next(word for word in stage_body(stage)["cmd"].split() if word.endswith(".py"))
+
+
 def _module_files(name: str) -> set[str]:
     """The files importing dotted ``name`` runs: the module (or package ``__init__``) and the
     ``__init__.py`` of every package above it."""
@@ -57,10 +67,22 @@ def imported_closure(script: str) -> set[str]:
 
 @pytest.mark.parametrize("stage", sorted(STAGES))
 def test_stage_deps_are_the_modules_its_script_imports(stage: str):
-    body = STAGES[stage]
-    script = body["cmd"].split()[-1]
+    body, script = stage_body(stage), stage_script(stage)
     listed = {d for d in body["deps"] if isinstance(d, str) and d.startswith("streetloc/")}
     needed = imported_closure(script)
     assert sorted(needed - listed) == [], f"{stage}: imported but not in deps"
     assert sorted(listed - needed) == [], f"{stage}: in deps but never imported"
     assert script in body["deps"]
+
+
+def test_generated_stages_are_one_pair_per_variant():
+    """``dvc.yaml``'s per-variant stages expand over ``robustness.variants`` of params.yaml, each
+    variant's own outputs and inputs named by the variant."""
+    variants = yaml.safe_load((ROOT / "params.yaml").read_text())["robustness"]["variants"]
+    for stage in ("record_variant", "localize_variant"):
+        assert STAGES[stage]["foreach"] == "${robustness.variants}"
+        assert stage_body(stage)["cmd"].endswith(" ${item}")
+    assert stage_body("record_variant")["outs"][0] == "data/robustness/${item}"
+    assert "data/robustness/${item}" in stage_body("localize_variant")["deps"]
+    assert "reports/robustness" in STAGES["robustness_summary"]["deps"]
+    assert len(variants) == len(set(variants)) > 0

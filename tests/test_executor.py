@@ -79,12 +79,13 @@ def test_unanswered_address_raises_naming_the_key():
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("stage", ["simulate", "images", "train", "robustness"])
+@pytest.mark.parametrize("stage", ["simulate", "images", "train", "record_variant"])
 def test_stage_exits_2_on_an_unanswered_address_and_writes_nothing(tmp_path: Path, stage: str):
     data = params_with("executor.backend", "dask")
     data["executor"]["address"] = f"tcp://127.0.0.1:{_free_port()}"
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(data))
-    proc = subprocess.run([sys.executable, str(ROOT / "stages" / f"{stage}.py")], cwd=tmp_path,
+    variant = [data["robustness"]["variants"][0]] if stage.endswith("_variant") else []
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / f"{stage}.py"), *variant], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

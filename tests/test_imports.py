@@ -110,7 +110,7 @@ def test_the_graph_sees_module_and_function_level_imports(tmp_path: Path):
 
 def test_streetloc_has_no_import_cycle():
     graph = import_graph()
-    assert "streetloc.config.params" in graph and graph["streetloc.pipeline.robustness"]  # the package read
+    assert "streetloc.config.params" in graph and graph["streetloc.pipeline.localize_variant"]  # read
     cycle = find_cycle(graph)
     assert cycle is None, f"import cycle: {' -> '.join(cycle)}"
 

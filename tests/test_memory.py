@@ -1,4 +1,4 @@
-"""The memory-lean paths of localize (README, city scale): slabbed PCA and projection,
+"""The memory-lean paths of localize (docs/scale_and_memory.md): slabbed PCA and projection,
 blocked brute-force search, images embedded a chunk at a time, and imports kept out of
 processes that do not use them. Each is the unchunked computation, bit for bit where it
 stays within one product, to float rounding where it does not."""

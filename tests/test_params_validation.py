@@ -117,8 +117,8 @@ def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed)
         assert f"got {value!r}" in msg
 
 
-STAGES = ["simulate", "images", "train", "localize", "track", "evaluate", "robustness", "robustness_summary",
-          "report"]
+STAGES = ["simulate", "images", "train", "localize", "track", "evaluate", "record_variant",
+          "localize_variant", "robustness_summary", "report"]
 
 
 @pytest.mark.parametrize("stage", STAGES)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -340,7 +341,7 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     assert rob["blackout"]["lidar"] == rob["clear"]["lidar"]
     assert "## Robustness" in (clone / "reports" / "report.md").read_text()
     # A sensor fault faults the clear recording: only the faulted sensor is run again and stored.
-    runs = {v: json.loads((clone / "data" / "robustness" / v / "modes.json").read_text())
+    runs = {v: json.loads((clone / "reports" / "robustness_modes" / f"{v}.json").read_text())
             for v in params["robustness"]["variants"]}
     assert runs["dropout_25"]["run"] == ["lidar", "pixels", "scancontext", "lidar_icp"]
     assert runs["blackout"]["run"] == ["paper", "rgbd", "depth25d", "depth25d_dense", "depth25d_icp"]
@@ -402,11 +403,14 @@ def _stage_pids(parent: int) -> list[int]:
     return [p.pid for p in psutil.Process(parent).children(recursive=True)]
 
 
-@pytest.mark.parametrize("victim,delay_s", [("stage", 0.0), ("stage", 1.5), ("dvc", 0.5)])
-def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: str, delay_s: float):
-    """SIGKILL the images stage (or dvc itself) mid-run: the stage's outputs are either the
-    previous complete ones or absent, never partial; the next `dvc repro` completes and
-    reproduces the same outputs bit for bit."""
+@pytest.mark.parametrize("target,victim,delay_s", [("images", "stage", 0.0), ("images", "stage", 1.5),
+                                                   ("images", "dvc", 0.5),
+                                                   ("record_variant@fog_mor30", "stage", 1.0)])
+def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, target: str, victim: str,
+                                                         delay_s: float):
+    """SIGKILL the images stage or a variant's recording (or dvc itself) mid-run: the stage's
+    outputs are either the previous complete ones or absent, never partial; the next
+    `dvc repro` completes and reproduces the same outputs bit for bit."""
     import signal
     import time
 
@@ -414,10 +418,13 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     before = _out_hashes(clone)
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
            "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.Popen(["dvc", "repro", "--force", "images"], cwd=clone, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    variant = target.partition("@")[2]
+    written = clone / "data" / ("robustness" if variant else "")
+    cmd = ["dvc", "repro", "--force", *(["-s"] if variant else []), target]
+    proc = subprocess.Popen(cmd, cwd=clone, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
     deadline = time.monotonic() + 120
-    while not any(".tmp-" in p.name for p in (clone / "data").iterdir()):  # the stage is writing
+    while not any(".tmp-" in p.name for p in written.iterdir()):  # the stage is writing
         assert proc.poll() is None and time.monotonic() < deadline, "the stage never started writing"
         time.sleep(0.05)
     time.sleep(delay_s)
@@ -430,13 +437,15 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, victim: st
     proc.wait(timeout=60)
     assert proc.returncode != 0
     images = clone / "data" / "images"
-    if images.exists():  # the previous outputs, complete
+    if variant and (written / variant).exists():  # the previous recording, complete
+        assert pd.read_csv(written / variant / "images" / "query" / "index.csv").shape[0] > 0
+    elif not variant and images.exists():  # the previous outputs, complete
         for drive in ("map", "query"):
             index = pd.read_csv(images / drive / "index.csv")
             assert len(list((images / drive / "lidar25d").iterdir())) == len(index)
     _run(["dvc", "repro"], clone)
     assert _out_hashes(clone) == before
-    leftovers = [p.name for p in (clone / "data").iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    leftovers = [p.name for p in written.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
     assert leftovers == []
     _run(["dvc", "status"], clone)
 
@@ -455,6 +464,50 @@ def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Pa
         (clone / "params.yaml").write_text(original)
     assert "localize" in status
     assert not {"simulate", "images", "train"} & set(status), status
+    assert not [s for s in status if s.startswith("record_variant@")], status
+    assert {f"localize_variant@{v}" for v in data["robustness"]["variants"]} <= set(status)
+
+
+def test_a_new_variant_runs_only_its_own_stages(clone: Path):
+    """Adding a variant to ``robustness.variants`` leaves every other variant's stages up to
+    date: `dvc status` names the new variant's two stages and the two that merge the sweep."""
+    _run(["dvc", "repro"], clone)
+    original = (clone / "params.yaml").read_text()
+    data = yaml.safe_load(original)
+    data["robustness"]["variants"] = data["robustness"]["variants"] + ["noise_5cm"]
+    try:
+        (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+        status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
+    finally:
+        (clone / "params.yaml").write_text(original)
+    assert set(status) == {"record_variant@noise_5cm", "localize_variant@noise_5cm", "robustness_summary",
+                           "report"}, status
+
+
+def test_queued_experiments_both_finish_and_are_listed(clone: Path, tmp_path: Path):
+    """Two experiments queued (`dvc exp run --queue -S localize.k=…`) and run two at a time
+    (`dvc queue start -j 2`) both finish; `dvc exp show` lists both with their headline metrics;
+    the workspace's own results are left as they were."""
+    import time
+
+    _run(["dvc", "repro"], clone)
+    before = _out_hashes(clone)
+    for k in (2, 4):
+        _run(["dvc", "exp", "run", "--queue", "-n", f"k{k}", "-S", f"localize.k={k}"], clone)
+    _run(["dvc", "queue", "start", "-j", "2"], clone)
+    deadline = time.monotonic() + 1500
+    while True:
+        status = _run(["dvc", "queue", "status"], clone).stdout
+        if "Queued" not in status and "Running" not in status:
+            break
+        assert time.monotonic() < deadline, status
+        time.sleep(5)
+    assert "Failed" not in status, status + _run(["dvc", "queue", "logs", "k2"], clone).stdout[-3000:]
+    shown = _run(["dvc", "exp", "show", "--json"], clone).stdout
+    assert {"k2", "k4"} <= set(re.findall(r'"name": "(k[24])"', shown)), shown[-3000:]
+    table = _run(["dvc", "exp", "show", "--md"], clone).stdout
+    assert "street_accuracy" in table and "localize.k" in table
+    assert _out_hashes(clone) == before
 
 
 # What an AVX2-only x86-64 machine runs, emulated on this one: numpy's AVX-512 loops off,

@@ -16,7 +16,6 @@ cores); on a Dask cluster, as many at once as its workers allow, with the same b
 
 from __future__ import annotations
 
-import logging
 import tempfile
 from pathlib import Path
 
@@ -28,7 +27,6 @@ from streetloc.cnn.training_images import ScratchFileImages
 from streetloc.config.params import TrainParams
 from streetloc.imaging.image_files import iter_images, load_images
 
-log = logging.getLogger("streetloc.cnn.training")
 SOURCES = ("lidar25d", "fusion", "lidar25d_fov")
 
 

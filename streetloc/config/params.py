@@ -231,12 +231,12 @@ class ImagesParams(_Section):
     thinned_mor_m: float = Field(40.0, ge=0.0, le=10000.0)
     # The map's camera-view wedges also cut with the camera turned by each of these yaws
     # (lidar25d_fov_yaw<offset>, lidar25d_fov_back_yaw<offset>): the camera-only database's
-    # views of a place at the headings a robot on the street takes (README, camera-only).
+    # views of a place at the headings a robot on the street takes (docs/images.md).
     fov_yaw_offsets_deg: YawOffsets = (-5.0, -2.5, 2.5, 5.0)
     # DROR de-noising of every LiDAR scan before its image (Charron et al., 2018;
     # streetloc/imaging/dror.py). Off by default: the PCA noise filter already removes the isolated
     # returns there, and DROR's loss of real far returns cost the camera modes matched against
-    # the map more than it gave in weather (README, localize). ICP's query scans are
+    # the map more than it gave in weather (docs/localization.md). ICP's query scans are
     # de-noised by DROR either way (streetloc/icp/registration.py: IcpSpec.dror_query).
     dror: bool = False
     dror_radius_multiplier: float = Field(3.0, gt=0.0, le=50.0)
@@ -258,7 +258,7 @@ class TrainParams(_Section):
     threads: int = Field(2, ge=1, le=64)
     split_train_fraction: float = Field(0.7, ge=0.05, le=0.95)
     split_seed: Seed = 0
-    # Memory (README, city scale): > 0 runs each training step's convolution blocks this many
+    # Memory (docs/scale_and_memory.md): > 0 runs each training step's convolution blocks this many
     # images at a time, batch norm still over the whole mini-batch (streetloc/cnn/microbatch.py:
     # the same step to float rounding, slower); 0 the whole mini-batch at once.
     micro_batch: int = Field(0, ge=0, le=4096)
@@ -283,11 +283,11 @@ class LocalizeParams(_Section):
     hnsw_m: int = Field(32, ge=4, le=128)
     hnsw_ef_construction: int = Field(80, ge=8, le=1024)
     hnsw_ef_search: int = Field(64, ge=1, le=4096)
-    # Memory (README, city scale): true returns freed memory to the system at once, for a
+    # Memory (docs/scale_and_memory.md): true returns freed memory to the system at once, for a
     # smaller peak (a city's features; slower feature extraction); false keeps glibc's default.
     low_memory: bool = False
     # Nearest database views (and distances) kept per query for the track stage. 1: the
-    # filter's observation is "this view", the best measured (README, track).
+    # filter's observation is "this view", the best measured (docs/tracking.md).
     track_neighbours: int = Field(1, ge=1, le=10000)
     # Threads registering the ICP modes' queries at once (the tables do not depend on it).
     icp_threads: int = Field(2, ge=1, le=256)
@@ -315,13 +315,13 @@ class TrackParams(_Section):
 
 
 class RobustnessParams(_Section):
-    """Query-drive variants swept by the ``robustness`` stage (names: see streetloc/config/variants.py)."""
+    """Query-drive variants, each recorded and localized by stages of its own (``record_variant@<v>``,
+    ``localize_variant@<v>``; names: see streetloc/config/variants.py)."""
 
     variants: Variants = ("rain", "fog", "dusk", "night", "fog_mor50", "fog_mor30", "fog_mor20",
                           "rain_5mmh", "rain_25mmh", "rain_50mmh", "dropout_10", "dropout_25", "dropout_50",
                           "noise_2cm", "noise_5cm", "noise_10cm", "exposure_x0.25", "exposure_x0.5",
                           "exposure_x2", "blackout")
-    workers: int = Field(2, ge=1, le=16)  # processes; each variant runs wholly in one
 
 
 class ExecutorParams(_Section):

@@ -20,6 +20,17 @@ def start_stage(params_path: str | Path = "params.yaml") -> Params:
     return params
 
 
+def stage_variant(params: Params, argv: list[str]) -> str:
+    """The robustness variant a per-variant stage runs (its one argument, as ``dvc.yaml``'s
+    ``foreach`` passes it): one of ``robustness.variants``; otherwise one line, exit code 2."""
+    if len(argv) != 1 or argv[0] not in params.robustness.variants:
+        got = " ".join(argv) if argv else "no variant"
+        print(f"params error: robustness.variants: got {got!r} as the stage's variant; allowed: one of "
+              f"{', '.join(params.robustness.variants)}", file=sys.stderr)
+        raise SystemExit(2)
+    return argv[0]
+
+
 @contextlib.contextmanager
 def exit_on_input_error() -> Iterator[None]:
     """A missing or corrupt input: one line naming the file and exit code 1, no traceback. A

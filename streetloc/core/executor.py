@@ -10,7 +10,7 @@ our own: Dask places, runs and retries the tasks.
 Outputs do not depend on the backend or the worker count: every task is a pure function
 of what it is handed (params and paths; no global state), and :meth:`Executor.map` yields
 the results in task order (or in completion order, for callers that merge by key). A
-stage's own workers param (``sim.workers``, ``images.workers``, ``robustness.workers``)
+stage's own workers param (``sim.workers``, ``images.workers``; the variant stages use both)
 bounds how many of its tasks run at once on either backend; ``executor.workers`` is only
 the size of the local Dask cluster.
 

@@ -66,3 +66,17 @@ def error_cdf(errors: np.ndarray, points: int = 200) -> pd.DataFrame:
     grid = np.unique(np.quantile(e, np.linspace(0, 1, points)))
     return pd.DataFrame({"error_m": np.round(grid, 4),
                          "fraction": np.round(np.searchsorted(e, grid, side="right") / len(e), 6)})
+
+
+HEADLINE_MODES = ("paper", "lidar", "lidar_icp", "depth25d", "depth25d_icp", "scancontext")
+HEADLINE_KEYS = ("street_accuracy", "recall1_5m", "med_m")
+
+
+def headline_metrics(metrics: dict) -> dict:
+    """The handful of figures a user compares between experiments (``dvc exp show``,
+    ``dvc metrics diff``): the headline modes' street accuracy, Recall@1 within 5 m and MED, one
+    frame at a time (``drives``) and tracked; the rest stays in ``metrics.json``."""
+    return {protocol: {mode: {k: metrics[protocol][mode][k] for k in HEADLINE_KEYS}
+                       for mode in HEADLINE_MODES if mode in metrics.get(protocol, {})}
+            for protocol in ("drives", TRACKED)}
+

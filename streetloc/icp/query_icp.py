@@ -4,7 +4,6 @@ camera's depth back-projected) against the matched map scan."""
 from __future__ import annotations
 
 import itertools
-import logging
 import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -32,8 +31,6 @@ from streetloc.icp.registration import (
 from streetloc.imaging.depth25d import CameraModel, depth_to_points
 from streetloc.imaging.dror import dror_keep_mask
 from streetloc.sensor_models.beams import lidar_height_m
-
-log = logging.getLogger("streetloc.place.localizer")
 
 
 def wrap_angles(a: np.ndarray) -> np.ndarray:

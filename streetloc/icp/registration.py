@@ -54,9 +54,9 @@ class IcpSpec:
 
 # The LiDAR scan against the map scan: one pass, every point (its ground rings match the map's).
 LIDAR_ICP = IcpSpec()
-# The camera's depth cloud (streetloc/place/localizer.py: query_cloud): the ground dropped, a 1 m pass
+# The camera's depth cloud (streetloc/icp/query_icp.py: query_cloud): the ground dropped, a 1 m pass
 # then a 0.5 m one. Measured on the default run's tracked camera frames after the first fix
-# (README, localize): median error 0.22 → 0.11 m. Voxel and normal radius as LIDAR_ICP's:
+# (docs/localization.md): median error 0.22 → 0.11 m. Voxel and normal radius as LIDAR_ICP's:
 # both modes register against the same saved map targets.
 DEPTH_ICP = IcpSpec(max_correspondence_m=1.0, fine_correspondence_m=0.5, min_height_m=0.2)
 

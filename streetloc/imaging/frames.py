@@ -23,7 +23,6 @@ depend on the backend or the number of workers.
 from __future__ import annotations
 
 import json
-import logging
 import math
 from dataclasses import dataclass, replace
 from functools import partial
@@ -64,8 +63,6 @@ from streetloc.imaging.kinds import (
 from streetloc.imaging.pca25d import BeamPattern, GroundSpec, NoiseSpec, RasterSpec, lidar_to_25d_image
 from streetloc.sensor_models import weather
 from streetloc.sensor_models.beams import lidar_height_m
-
-log = logging.getLogger("streetloc.imaging.frames")
 
 
 @dataclass(frozen=True)

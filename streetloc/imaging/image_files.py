@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -11,8 +10,6 @@ import numpy as np
 import pandas as pd
 
 from streetloc.core.io import InputError
-
-log = logging.getLogger("streetloc.cnn.training")
 
 
 def read_index(images_dir: Path, drive: str) -> pd.DataFrame:

@@ -3,12 +3,10 @@ the turned camera-view wedges (``<kind>_yaw<δ>``)."""
 
 from __future__ import annotations
 
-import logging
 import re
 
 from streetloc.config.params import ImagesParams
 
-log = logging.getLogger("streetloc.imaging.frames")
 KINDS = ("lidar25d", "lidar25d_thinned", "lidar25d_fov", "lidar25d_fov_back", "fusion", "depth25d",
          "depth25d_dense")
 KIND_SENSOR = {"lidar25d": "lidar", "lidar25d_thinned": "lidar", "lidar25d_fov": "lidar",

@@ -12,6 +12,7 @@ from streetloc.core.protocols import PROTOCOLS
 from streetloc.evaluation.tables import (
     TRACKED,
     error_cdf,
+    headline_metrics,
     per_street_rows,
     read_queries,
     read_tracked,
@@ -22,9 +23,10 @@ from streetloc.sim.world import generate_city
 
 
 def run_evaluate_stage(queries_dir: Path, tracked_dir: Path, metrics_path: Path, per_street_path: Path,
-                       plots_dir: Path, world_params) -> None:
+                       plots_dir: Path, world_params, headline_path: Path | None = None) -> None:
     """metrics.json, per_street.csv and the plots (error CDFs, confusions, trajectory map);
-    the tracked modes under the protocol key ``drives_tracked``."""
+    the tracked modes under the protocol key ``drives_tracked``; with ``headline_path`` also the
+    headline figures (:func:`streetloc.evaluation.tables.headline_metrics`) there."""
     from streetloc.evaluation.plots import confusion_figure, error_cdf_figure, trajectory_map_figure
 
     metrics: dict = {}
@@ -51,4 +53,6 @@ def run_evaluate_stage(queries_dir: Path, tracked_dir: Path, metrics_path: Path,
         error_cdf_figure(drives, tmp / "error_cdf.png")
         trajectory_map_figure(city, drives, tmp / "trajectories.png")
     atomic_write_text(metrics_path, to_json(metrics))
+    if headline_path is not None:
+        atomic_write_text(headline_path, to_json(headline_metrics(metrics)))
     atomic_write_text(per_street_path, pd.DataFrame(per_street).to_csv(index=False))

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import cv2
@@ -12,8 +11,6 @@ from streetloc.config.params import ExecutorParams, ImagesParams
 from streetloc.core.executor import open_executor
 from streetloc.imaging.frames import load_frame, make_images
 from streetloc.imaging.kinds import KINDS
-
-log = logging.getLogger("streetloc.imaging.frames")
 
 
 def run_images_stage(p: ImagesParams, raw_dir: Path, out_dir: Path, reports_dir: Path,

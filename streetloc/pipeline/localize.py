@@ -20,7 +20,7 @@ from streetloc.core.protocols import PROTOCOLS, DriveFrames, protocol_frames
 from streetloc.imaging.image_files import read_index
 from streetloc.place.localizer import localize_all, write_neighbours
 
-log = logging.getLogger("streetloc.place.localizer")
+log = logging.getLogger(__name__)
 
 
 def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images_dir: Path,

@@ -1,6 +1,6 @@
-"""The ``robustness_summary`` stage's logic: the sweep's per-variant metrics merged with the
-clear run's into ``reports/robustness.json``, with a CSV per mode for DVC plots and a PNG.
-Its own module so that the stage depends on what it runs, not on the whole sweep."""
+"""The ``robustness_summary`` stage: the per-variant metrics merged with the clear run's into
+``reports/robustness.json``, with a CSV per mode for DVC plots, a PNG and the headline figures
+(``reports/robustness_headline.json``)."""
 
 from __future__ import annotations
 
@@ -13,11 +13,24 @@ from streetloc.core.io import InputError, atomic_dir, atomic_write_text, to_json
 from streetloc.evaluation.plots import robustness_figure
 
 
+def robustness_headline(data: dict, modes: tuple[str, ...] = ("lidar", "lidar_icp", "depth25d")) -> dict:
+    """Per headline mode, single frame and tracked: the worst and the mean street accuracy over
+    the variants of a robustness summary (``{variant: {mode: metrics}}``, ``clear`` left out)."""
+    variants = [v for v in data if v != "clear"]
+    out = {}
+    for mode in [m for base in modes for m in (base, f"{base}@tracked")]:
+        acc = [data[v][mode]["street_accuracy"] for v in variants if mode in data[v]]
+        if acc:
+            out[mode] = {"worst_street_accuracy": min(acc),
+                         "mean_street_accuracy": round(sum(acc) / len(acc), 6)}
+    return out
+
+
 def run_robustness_summary(variants: tuple[str, ...], metrics_path: Path, variants_dir: Path,
-                           out_json: Path, plots_dir: Path) -> None:
+                           out_json: Path, plots_dir: Path, headline_path: Path | None = None) -> None:
     """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``;
-    the tracked modes as ``<mode>@tracked``),
-    a CSV per mode for the DVC plots, and a PNG."""
+    the tracked modes as ``<mode>@tracked``), a CSV per mode for the DVC plots, a PNG, and with
+    ``headline_path`` the worst and mean street accuracy of the headline modes there."""
     for path in [metrics_path] + [variants_dir / f"{v}.json" for v in variants]:
         if not path.is_file():
             raise InputError(f"{path}: missing (run the robustness stages first)")
@@ -26,6 +39,8 @@ def run_robustness_summary(variants: tuple[str, ...], metrics_path: Path, varian
                       **{f"{m}@tracked": v for m, v in clear.get("drives_tracked", {}).items()}}}
     data.update({v: json.loads((variants_dir / f"{v}.json").read_text()) for v in variants if v != "clear"})
     atomic_write_text(out_json, to_json(data))
+    if headline_path is not None:
+        atomic_write_text(headline_path, to_json(robustness_headline(data)))
     with atomic_dir(plots_dir) as tmp:
         modes = list(data["clear"])
         for mode in modes:

@@ -4,7 +4,6 @@ and their figures (the city map, one panel per street, the conditions)."""
 from __future__ import annotations
 
 import json
-import logging
 from pathlib import Path
 
 import pandas as pd
@@ -13,8 +12,6 @@ from streetloc.config.params import ExecutorParams, SimulationParams
 from streetloc.core.executor import open_executor
 from streetloc.core.io import atomic_write_text, to_json
 from streetloc.sim.recording import DRIVES, capture_conditions, simulate
-
-log = logging.getLogger("streetloc.sim.recording")
 
 
 def simulate_reports(params: SimulationParams, raw_dir: Path, reports_dir: Path) -> dict:

@@ -17,7 +17,7 @@ from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES
 from streetloc.tracking.bayes_filter import TrackSpec
 from streetloc.tracking.drive_tracking import read_neighbours, track_all, tracking_summary
 
-log = logging.getLogger("streetloc.tracking.drive_tracking")
+log = logging.getLogger(__name__)
 
 
 def run_track_stage(spec: TrackSpec, raw_dir: Path, images_dir: Path, queries_dir: Path,

@@ -20,7 +20,7 @@ from streetloc.core.io import atomic_dir, atomic_write_text
 from streetloc.core.protocols import PROTOCOLS, labels_for, protocol_frames
 from streetloc.imaging.image_files import read_index
 
-log = logging.getLogger("streetloc.cnn.training")
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)

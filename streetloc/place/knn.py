@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 INDEX_KINDS = ("brute", "kdtree", "hnsw")
 # Rows of float64 features multiplied at once: up to DENSE_ROWS in one product (as the
 # pipeline's database always was), more in slabs of SLAB_ROWS, so that memory holds one
-# slab, not a city's database (10⁴ views × 6272 × 8 bytes = 0.5 GB; README, city scale).
+# slab, not a city's database (10⁴ views × 6272 × 8 bytes = 0.5 GB; docs/scale_and_memory.md).
 DENSE_ROWS, SLAB_ROWS = 4096, 1024
 
 

@@ -29,7 +29,6 @@ yaw then includes the turn.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Iterable
 from pathlib import Path
@@ -73,8 +72,6 @@ from streetloc.place.knn import (
 from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.sensor_models.beams import lidar_height_m
-
-log = logging.getLogger("streetloc.place.localizer")
 
 
 class Block(NamedTuple):

@@ -3,12 +3,9 @@ and which recording of the query drive it reads."""
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 
 from streetloc.imaging.kinds import kind_sensor
-
-log = logging.getLogger("streetloc.place.localizer")
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from streetloc.sim.robot import robot_geometry
 from streetloc.sim.sensors import Lidar, camera_intrinsics
 from streetloc.sim.world import street_grid
 
-log = logging.getLogger("streetloc.sim.recording")
+log = logging.getLogger(__name__)
 
 DRIVES = ("map", "query")
 POSE_COLUMNS = ["frame", "time_s", "x", "y", "z", "roll", "pitch", "yaw", "qx", "qy", "qz", "qw",

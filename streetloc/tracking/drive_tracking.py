@@ -14,7 +14,6 @@ mode, single frame and tracked, go to TUM files.
 
 from __future__ import annotations
 
-import logging
 import math
 from pathlib import Path
 
@@ -38,7 +37,6 @@ from streetloc.sim.odometry import odometry_increment
 from streetloc.tracking.bayes_filter import MapViews, TrackSpec, first_fix_m, forward_increments, track_drive
 from streetloc.tracking.icp_follow import FOLLOWED, HELD, MATCH, FollowResult, FollowSpec, follow_drive
 
-log = logging.getLogger("streetloc.tracking.drive_tracking")
 ODOMETRY_COLUMNS = ("segment", "odom_x", "odom_y", "odom_yaw")
 
 

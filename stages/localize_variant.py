@@ -1,0 +1,23 @@
+"""Stage ``localize_variant@<variant>``: one variant's recording localized in every mode against
+the clear map, tracked, and its metrics."""
+
+import sys
+from pathlib import Path
+
+from streetloc.core.entry import exit_on_input_error, stage_variant, start_stage
+from streetloc.pipeline.localize_variant import run_localize_variant_stage
+
+
+def main() -> None:
+    params = start_stage()
+    name = stage_variant(params, sys.argv[1:])
+    with exit_on_input_error():
+        run_localize_variant_stage(params, name, Path("data/raw"), Path("data/images"), Path("models"),
+                                   Path("data/features"), Path("reports/queries"), Path("reports/tracked"),
+                                   Path("data/robustness") / name,
+                                   Path("reports/robustness_modes") / f"{name}.json",
+                                   Path("reports/robustness") / f"{name}.json")
+
+
+if __name__ == "__main__":
+    main()
