@@ -256,6 +256,8 @@ stages:
     - streetloc/evaluation/metrics.py
     - streetloc/evaluation/plots.py
     - streetloc/evaluation/tables.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
     - streetloc/imaging/__init__.py
     - streetloc/imaging/kinds.py
     - streetloc/pipeline/__init__.py

@@ -583,6 +583,51 @@ def test_a_recorded_drive_copied_elsewhere_localizes_as_the_pipeline_did(clone: 
                                   pipeline[["pred_x", "pred_y"]].to_numpy())
 
 
+def test_a_drive_exported_as_kitti_and_read_back_localizes_as_the_pipeline_did(clone: Path, tmp_path: Path):
+    """The query drive written as a KITTI odometry sequence (velodyne/*.bin, calib.txt, poses.txt,
+    times.txt) and read back: the LiDAR modes give the pipeline's matches and estimates (float32
+    scans both ways); a KITTI sequence has no street and no odometry, so no figures and no tracking."""
+    query = clone / "data" / "raw" / "query"
+    seq, drive = tmp_path / "kitti" / "sequences" / "00", tmp_path / "drive"
+    for module, args in (("export_kitti", [str(query), str(seq)]),
+                         ("import_kitti", [str(seq), str(drive), "--sensors", str(query / "sensors.json")])):
+        proc = subprocess.run([sys.executable, "-m", f"streetloc.datasets.{module}", *args], cwd=clone,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    assert len(list((seq / "velodyne").iterdir())) == len(pd.read_csv(query / "poses.csv"))
+    modes = "lidar,lidar_icp,scancontext"
+    proc = _localize_recorded(clone, drive, tmp_path / "out", modes)
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / "out" / "metrics.json").exists() and not (tmp_path / "out" / "tracked").exists()
+    for mode in modes.split(","):
+        ours = pd.read_csv(tmp_path / "out" / "queries" / f"{mode}.csv")
+        pipeline = pd.read_csv(clone / "reports" / "queries" / f"drives_{mode}.csv")
+        estimates = [c for c in ours.columns if c.startswith("pred_")]
+        assert {"pred_x", "pred_y"} <= set(estimates)
+        pd.testing.assert_frame_equal(ours[["frame", *estimates]], pipeline[["frame", *estimates]])
+
+
+def _qemu_10() -> bool:
+    qemu = shutil.which("qemu-x86_64")
+    if qemu is None:
+        return False
+    version = subprocess.run([qemu, "--version"], capture_output=True, text=True).stdout
+    found = re.search(r"version (\d+)\.", version)
+    return found is not None and int(found[1]) >= 10
+
+
+@pytest.mark.skipif(not _qemu_10(), reason="needs qemu-x86_64 10 or newer (scripts/install_qemu.sh)")
+def test_the_kernels_give_the_same_bytes_under_an_emulated_avx2_cpu(clone: Path):
+    """The weather models, faults, every image kind, Scan Context, the Bayes filter, ICP and the
+    CNN's features on recorded smoke frames, natively and under ``qemu-x86_64 -cpu Haswell``
+    (AVX2, no AVX-512: numpy, OpenBLAS, torch and glibc dispatch as there)."""
+    script = ROOT / "scripts" / "check_emulated_cpu.py"
+    proc = subprocess.run([sys.executable, str(script), "--cpu", "Haswell", "--frames", "3"], cwd=clone,
+                          capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "kernels give the same bytes native and under qemu -cpu Haswell" in proc.stdout
+
+
 def test_a_recorded_drive_with_a_missing_column_or_a_corrupt_scan_is_named(clone: Path, tmp_path: Path):
     drive = tmp_path / "recorded"
     shutil.copytree(clone / "data" / "raw" / "query", drive)

@@ -304,3 +304,12 @@ def test_registration_tracking_is_causal_and_rejects_big_jumps():
     assert np.array_equal(a.pose[:20], b.pose[:20]) and np.array_equal(a.source[:20], b.source[:20])
     assert (a.source[20:] != FOLLOWED).all()  # a 1 m jump from the prediction is not followed
     assert (b.source[1:30] == FOLLOWED).all()
+
+
+def test_the_fixed_order_convolution_is_numpys_to_rounding():
+    from streetloc.tracking.bayes_filter import full_convolution
+
+    rng = np.random.default_rng(3)
+    for n, m in ((1, 1), (7, 3), (200, 9), (5, 12)):
+        seg, w = rng.random(n), rng.random(m)
+        np.testing.assert_allclose(full_convolution(seg, w), np.convolve(seg, w), rtol=1e-13, atol=1e-300)

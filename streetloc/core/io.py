@@ -126,20 +126,23 @@ def read_depth_png(path: Path) -> np.ndarray:
 
 
 def write_pcd(path: Path, points: np.ndarray, intensity: np.ndarray | None = None) -> None:
-    """Binary PCD through Open3D: fields ``x y z`` (float64), and ``intensity`` (float32 holding
-    the 8-bit counts, as PCL's ``PointXYZI``) where given."""
+    """Binary PCD through Open3D: fields ``x y z`` and, where given, ``intensity`` (the 8-bit
+    counts), all float32 as PCL's ``PointXYZI``. The positions are rounded to float32 here,
+    where a scan is recorded, so every later stage works on what the file holds; float32 is
+    also what every reader expects (Open3D's legacy ``read_point_cloud`` reads float64
+    positions of a binary PCD as zeros)."""
     import open3d as o3d
 
     if len(points) == 0:  # Open3D writes no file for an empty cloud; the header alone is one
         fields = "x y z intensity" if intensity is not None else "x y z"
         n = len(fields.split())
-        sizes, types = " ".join(["8"] * 3 + ["4"] * (n - 3)), " ".join(["F"] * n)
+        sizes, types = " ".join(["4"] * n), " ".join(["F"] * n)
         counts = " ".join(["1"] * n)
         Path(path).write_text(f"VERSION 0.7\nFIELDS {fields}\nSIZE {sizes}\nTYPE {types}\nCOUNT {counts}\n"
                               "WIDTH 0\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 0\nDATA binary\n")
         return
     cloud = o3d.t.geometry.PointCloud()
-    cloud.point.positions = o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3))
+    cloud.point.positions = o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3))
     if intensity is not None:
         cloud.point.intensity = o3d.core.Tensor(np.asarray(intensity, np.float32).reshape(-1, 1))
     if not o3d.t.io.write_point_cloud(str(path), cloud, write_ascii=False, compressed=False):
@@ -159,7 +162,7 @@ def _pcd_header(path: Path) -> dict[str, list[str]]:
 
 
 def read_pcd_with_intensity(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """(points (n, 3) float64, intensity (n,) float32 or None where the file has none),
+    """(points (n, 3) as float64, intensity (n,) float32 or None where the file has none),
     checked against the file's own header: Open3D reads a file with a broken header or body
     as some points, a different number from call to call (measured), so the header must say
     x y z and a point count, and the cloud read must hold that many."""

@@ -3,7 +3,8 @@
 A recorded drive is a directory in the format ``simulate`` writes:
 
 * ``poses.csv`` with at least ``frame`` and ``time_s``; optional ground truth ``x``, ``y``,
-  ``yaw`` (world frame of the map, m and rad) and ``street`` (all four, or none); optional
+  ``yaw`` (world frame of the map, m and rad) and ``street`` (all four, or none; positions
+  without a street are read as no ground truth); optional
   odometry ``odom_x``, ``odom_y``, ``odom_yaw`` (the drive's own frame) with ``segment``
   (a continuous recording; absent: one segment);
 * per frame ``lidar/<frame:06d>.pcd`` (x y z in the LiDAR frame) and/or ``rgb/<frame:06d>.png``
@@ -75,7 +76,10 @@ def read_recorded_poses(drive_dir: Path) -> tuple[pd.DataFrame, bool, bool]:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
     has = {c: c in poses.columns for c in GROUND_TRUTH + ODOMETRY}
     truth, odometry = all(has[c] for c in GROUND_TRUTH), all(has[c] for c in ODOMETRY)
-    if any(has[c] for c in GROUND_TRUTH) and not truth:
+    # Positions with no street (a KITTI sequence read by streetloc.datasets.import_kitti): no
+    # street to score against, so localized as a drive without ground truth.
+    positions_only = all(has[c] for c in GROUND_TRUTH if c != "street") and not has["street"]
+    if any(has[c] for c in GROUND_TRUTH) and not truth and not positions_only:
         raise InputError(f"{path}: ground truth needs all of {', '.join(GROUND_TRUTH)}; missing "
                          f"{', '.join(c for c in GROUND_TRUTH if not has[c])}")
     if any(has[c] for c in ODOMETRY) and not odometry:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from streetloc.exact import exactmath
 from streetloc.sim.odometry import odometry_increment
 
 
@@ -106,8 +107,17 @@ def _shift_kernel(shift: float, sigma: float) -> tuple[np.ndarray, int]:
         return np.array([1.0 - f, f]), lo
     lo, hi = math.floor(shift - 4 * sigma), math.ceil(shift + 4 * sigma)
     k = np.arange(lo, hi + 1, dtype=float)
-    w = np.exp(-0.5 * ((k - shift) / sigma) ** 2)
+    w = exactmath.exp(-0.5 * ((k - shift) / sigma) ** 2)
     return w / w.sum(), lo
+
+
+def full_convolution(seg: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``numpy.convolve(seg, w)`` summed tap by tap in index order: numpy's convolve sums each
+    output with BLAS's ``ddot``, whose kernel (and so summation order) OpenBLAS picks per CPU."""
+    full = np.zeros(len(seg) + len(w) - 1)
+    for k, wk in enumerate(w):
+        full[k:k + len(seg)] += wk * seg
+    return full
 
 
 def motion_update(belief: np.ndarray, views: MapViews, forward_m: float, spec: TrackSpec) -> np.ndarray:
@@ -120,7 +130,7 @@ def motion_update(belief: np.ndarray, views: MapViews, forward_m: float, spec: T
             seg = belief[turned * views.n + a: turned * views.n + b]
             w, lo = _shift_kernel(sign * forward_m / spacing, sigma_m / spacing)
             # out[j] = Σ_k w[k] · seg[j − (lo + k)]: a full convolution cropped to the run.
-            full = np.convolve(seg, w)
+            full = full_convolution(seg, w)
             start = -lo  # full[m] is out[m + lo]
             dst = out[turned * views.n + a: turned * views.n + b]
             j0, j1 = max(0, lo), min(b - a, lo + len(full))
@@ -144,7 +154,7 @@ def observation_likelihood(n_views: int, neighbour_views: np.ndarray, distances:
     if len(v):
         lo, hi = d.min(), d.max()
         z[v] = (d - lo) / (hi - lo) if hi > lo else 0.0
-    return np.exp(-z / temperature)
+    return exactmath.exp(-z / temperature)
 
 
 def estimate_view(belief: np.ndarray, views: MapViews, spec: TrackSpec) -> tuple[int, np.ndarray]:
