@@ -7,7 +7,8 @@ would pick on that CPU. The kernels every stored output rests on are run on reco
 
 * the LiDAR weather models (fog at three MORs, rain at 5, 25 and 50 mm/h) and the sensor faults
   (dropout, range noise) on the frames' returns;
-* every image kind of each frame (``streetloc.imaging.frames.frame_images``);
+* every image kind of each frame, the map's turned camera-view wedges included
+  (``streetloc.imaging.frames.frame_images``);
 * Scan Context's descriptors and shift distances between the frames;
 * the Bayes filter over the map's views (motion and observation updates, the estimate);
 * the ICP target and a registration between two frames;
@@ -16,10 +17,11 @@ would pick on that CPU. The kernels every stored output rests on are run on reco
 It prints each kernel's hash both ways and exits 1 if any differs. The simulator itself
 (pybullet) runs under QEMU too, at about 1/50 of its native speed, so it is left to the
 pipeline runs. QEMU 7.2 (Debian 12's ``qemu-user``) crashes in numpy's code under pybullet;
-QEMU 10 (``bookworm-backports``) runs it. QEMU's TCG emulates no AVX-512 CPU: the models to
-compare with an AVX-512 host are AVX2 ones (``Haswell``, ``Skylake-Client``, ``EPYC``).
+QEMU 10 (``bookworm-backports``) runs it. QEMU's TCG emulates no AVX-512 CPU, so the model
+unlike the host (``--cpu auto``, the default) is ``Haswell`` (AVX2, FMA) on an AVX-512 host and
+``SandyBridge`` (AVX, no AVX2 or FMA) on an AVX2 one.
 
-    python scripts/check_emulated_cpu.py [--cpu Haswell] [--frames 3] [--drive data/raw/query]
+    python scripts/check_emulated_cpu.py [--cpu auto] [--frames 3] [--drive data/raw/query]
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ def kernel_hashes(drive: Path, frames: int) -> dict[str, str]:
     from streetloc.core.io import read_depth_png, read_pcd_with_intensity, read_rgb_png
     from streetloc.icp.registration import icp_relative_pose, icp_target
     from streetloc.imaging.frames import frame_images, image_specs
-    from streetloc.imaging.kinds import KINDS
+    from streetloc.imaging.kinds import drive_kinds
     from streetloc.place.scancontext import column_shift_distance, scan_context
     from streetloc.sensor_models.beams import lidar_height_m
     from streetloc.sensor_models.faults import fault_lidar
@@ -88,7 +90,8 @@ def kernel_hashes(drive: Path, frames: int) -> dict[str, str]:
             faulted = fault_lidar(points, intensity, drive_params, params.lidar.min_range_m,
                                   np.random.default_rng(frame))
             out[f"{name}/{frame}"] = _digest(faulted[0], faulted[1])
-        for kind, image in sorted(frame_images(points, rgb, depth, specs, KINDS, intensity).items()):
+        for kind, image in sorted(frame_images(points, rgb, depth, specs, drive_kinds("map", params.images),
+                                                         intensity).items()):
             out[f"image {kind}/{frame}"] = _digest(image)
         descriptors.append(scan_context(points, lidar_height_m(sensors)))
     out["scancontext descriptors"] = _digest(*descriptors)
@@ -121,9 +124,16 @@ def kernel_hashes(drive: Path, frames: int) -> dict[str, str]:
     return out
 
 
+def emulated_cpu_unlike_host() -> str:
+    """An AVX2 model on an AVX-512 host, an AVX one (no AVX2) otherwise."""
+    flags = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").is_file() else ""
+    return "Haswell" if " avx512f" in flags else "SandyBridge"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cpu", default="Haswell", help="QEMU CPU model (qemu-x86_64 -cpu help lists them)")
+    ap.add_argument("--cpu", default="auto", help="QEMU CPU model (qemu-x86_64 -cpu help lists them); "
+                    "auto: one unlike this machine's (see above)")
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--drive", type=Path, default=Path("data/raw/query"))
     ap.add_argument("--qemu", default="qemu-x86_64")
@@ -132,6 +142,8 @@ def main() -> None:
     if args.worker:
         args.worker.write_text(json.dumps(kernel_hashes(args.drive, args.frames), sort_keys=True))
         return
+    if args.cpu == "auto":
+        args.cpu = emulated_cpu_unlike_host()
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     with tempfile.TemporaryDirectory(prefix="streetloc-emulated-") as work:
         results = {}

@@ -617,15 +617,16 @@ def _qemu_10() -> bool:
 
 
 @pytest.mark.skipif(not _qemu_10(), reason="needs qemu-x86_64 10 or newer (scripts/install_qemu.sh)")
-def test_the_kernels_give_the_same_bytes_under_an_emulated_avx2_cpu(clone: Path):
-    """The weather models, faults, every image kind, Scan Context, the Bayes filter, ICP and the
-    CNN's features on recorded smoke frames, natively and under ``qemu-x86_64 -cpu Haswell``
-    (AVX2, no AVX-512: numpy, OpenBLAS, torch and glibc dispatch as there)."""
+def test_the_kernels_give_the_same_bytes_under_an_emulated_cpu_unlike_the_host(clone: Path):
+    """The weather models, faults, every image kind (turned wedges included), Scan Context, the
+    Bayes filter, ICP and the CNN's features on recorded smoke frames, natively and under
+    ``qemu-x86_64 -cpu <model>`` with a model unlike this machine (Haswell on an AVX-512 host,
+    SandyBridge on an AVX2 one: numpy, OpenBLAS, torch and glibc dispatch as there)."""
     script = ROOT / "scripts" / "check_emulated_cpu.py"
-    proc = subprocess.run([sys.executable, str(script), "--cpu", "Haswell", "--frames", "3"], cwd=clone,
-                          capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run([sys.executable, str(script), "--frames", "3"], cwd=clone,
+                          capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    assert "kernels give the same bytes native and under qemu -cpu Haswell" in proc.stdout
+    assert re.search(r"all \d+ kernels give the same bytes native and under qemu -cpu \w+", proc.stdout)
 
 
 def test_a_recorded_drive_with_a_missing_column_or_a_corrupt_scan_is_named(clone: Path, tmp_path: Path):

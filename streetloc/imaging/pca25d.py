@@ -191,12 +191,13 @@ def organise_scan(points: np.ndarray, elevations_deg: np.ndarray, azimuth_steps:
     Returns the (beams, azimuths, 3) grid and its validity mask. Sensor noise
     changes ranges, not directions, so the indices are exact.
     """
-    # numpy's own arctan2 (an ULP apart on AVX-512 and AVX2 CPUs) is safe here, unlike in
-    # exactmath's other uses: the angles only pick a grid cell by rounding, and a point's
-    # direction is its beam's to within float32 storage (~1e-5°), half a cell (≥ 0.5°) from
-    # any rounding edge, so the grid comes out the same on every CPU.
-    el = np.degrees(np.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1])))
-    az = np.degrees(np.arctan2(points[:, 1], points[:, 0])) % 360.0
+    # exactmath's arctan2, not numpy's (an ULP apart on AVX-512 and AVX2 CPUs): a scan's own
+    # points lie at their cells' centres, but a view turned by half a cell (the camera-view
+    # wedges turned by 2.5° at 1° azimuth steps) puts every point on a rounding edge, where
+    # that ULP picks the cell.
+    el = np.degrees(exactmath.arctan2(points[:, 2], np.sqrt(points[:, 0] * points[:, 0]
+                                                            + points[:, 1] * points[:, 1])))
+    az = np.degrees(exactmath.arctan2(points[:, 1], points[:, 0])) % 360.0
     beams = len(elevations_deg)
     step_el = (elevations_deg[-1] - elevations_deg[0]) / max(beams - 1, 1)
     b = np.clip(np.rint((el - elevations_deg[0]) / (step_el if beams > 1 else 1.0)), 0, beams - 1)
