@@ -18,8 +18,11 @@ It prints each kernel's hash both ways and exits 1 if any differs. The simulator
 (pybullet) runs under QEMU too, at about 1/50 of its native speed, so it is left to the
 pipeline runs. QEMU 7.2 (Debian 12's ``qemu-user``) crashes in numpy's code under pybullet;
 QEMU 10 (``bookworm-backports``) runs it. QEMU's TCG emulates no AVX-512 CPU, so the model
-unlike the host (``--cpu auto``, the default) is ``Haswell`` (AVX2, FMA) on an AVX-512 host and
-``SandyBridge`` (AVX, no AVX2 or FMA) on an AVX2 one.
+unlike the host (``--cpu auto``, the default) is an AVX2 and FMA one, the CPUs the outputs are
+claimed for: Intel's ``Haswell`` on an AVX-512 host or on an AMD one (another vendor: OpenBLAS
+picks kernels by model, oneMKL by vendor), AMD's ``EPYC`` on an Intel AVX2 host. Older models
+(``SandyBridge``: no AVX2, no FMA) fall outside the claim: glibc's libm then takes its
+non-FMA paths.
 
     python scripts/check_emulated_cpu.py [--cpu auto] [--frames 3] [--drive data/raw/query]
 """
@@ -125,9 +128,11 @@ def kernel_hashes(drive: Path, frames: int) -> dict[str, str]:
 
 
 def emulated_cpu_unlike_host() -> str:
-    """An AVX2 model on an AVX-512 host, an AVX one (no AVX2) otherwise."""
-    flags = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").is_file() else ""
-    return "Haswell" if " avx512f" in flags else "SandyBridge"
+    """A CPU with AVX2 and FMA (what the outputs are claimed for) unlike this one: Intel's
+    Haswell on an AVX-512 host or an AMD one, AMD's EPYC (Zen 1) on an Intel AVX2 host. The
+    vendor matters too: OpenBLAS picks its kernels by CPU model and oneMKL by vendor."""
+    info = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").is_file() else ""
+    return "Haswell" if " avx512f" in info or "AuthenticAMD" in info else "EPYC"
 
 
 def main() -> None:

@@ -604,7 +604,8 @@ def test_a_drive_exported_as_kitti_and_read_back_localizes_as_the_pipeline_did(c
         pipeline = pd.read_csv(clone / "reports" / "queries" / f"drives_{mode}.csv")
         estimates = [c for c in ours.columns if c.startswith("pred_")]
         assert {"pred_x", "pred_y"} <= set(estimates)
-        pd.testing.assert_frame_equal(ours[["frame", *estimates]], pipeline[["frame", *estimates]])
+        columns = ["query_frame", *estimates]
+        pd.testing.assert_frame_equal(ours[columns], pipeline[columns])
 
 
 def _qemu_10() -> bool:
@@ -620,12 +621,13 @@ def _qemu_10() -> bool:
 def test_the_kernels_give_the_same_bytes_under_an_emulated_cpu_unlike_the_host(clone: Path):
     """The weather models, faults, every image kind (turned wedges included), Scan Context, the
     Bayes filter, ICP and the CNN's features on recorded smoke frames, natively and under
-    ``qemu-x86_64 -cpu <model>`` with a model unlike this machine (Haswell on an AVX-512 host,
-    SandyBridge on an AVX2 one: numpy, OpenBLAS, torch and glibc dispatch as there)."""
+    ``qemu-x86_64 -cpu <model>``, an AVX2 and FMA CPU unlike this one (Haswell on an AVX-512 or
+    an AMD host, EPYC on an Intel AVX2 one: numpy, OpenBLAS, torch and glibc dispatch as there)."""
     script = ROOT / "scripts" / "check_emulated_cpu.py"
     proc = subprocess.run([sys.executable, str(script), "--frames", "3"], cwd=clone,
                           capture_output=True, text=True, timeout=1500)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    differ = "\n".join(ln for ln in proc.stdout.splitlines() if "DIFFERS" in ln)
+    assert proc.returncode == 0, differ + proc.stdout[-500:] + proc.stderr[-2000:]
     assert re.search(r"all \d+ kernels give the same bytes native and under qemu -cpu \w+", proc.stdout)
 
 
