@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,14 @@ import pandas as pd
 from tqdm import tqdm
 
 from streetloc.core.io import InputError, atomic_dir, atomic_write_text, read_pcd_with_intensity
-from streetloc.datasets.kitti import base_poses, base_to_camera, calib_text, poses_text, velodyne_bytes
+from streetloc.datasets.kitti import (
+    base_poses,
+    base_to_camera,
+    calib_text,
+    convert_or_exit,
+    poses_text,
+    velodyne_bytes,
+)
 
 
 def export_kitti(drive_dir: Path, out_dir: Path) -> int:
@@ -74,12 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("drive", type=Path, help="a recorded drive, e.g. data/raw/query")
     ap.add_argument("out", type=Path, help="the KITTI sequence directory to write")
     args = ap.parse_args(argv)
-    try:
-        n = export_kitti(args.drive, args.out)
-    except InputError as exc:
-        print(f"input error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    print(f"{n} frames written to {args.out}")
+    convert_or_exit(export_kitti, args.drive, out=args.out)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +24,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from streetloc.core.io import InputError, atomic_dir, atomic_write_text, write_pcd
-from streetloc.datasets.kitti import base_to_lidar, read_kitti_sequence, read_velodyne_bin
+from streetloc.datasets.kitti import base_to_lidar, convert_or_exit, read_kitti_sequence, read_velodyne_bin
 
 
 def base_pose_rows(t_world_base: np.ndarray) -> pd.DataFrame:
@@ -80,12 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sensors", type=Path, default=Path("data/raw/map/sensors.json"),
                     help="the sensor description (mounts; default: the pipeline map's)")
     args = ap.parse_args(argv)
-    try:
-        n = import_kitti(args.sequence, args.out, args.sensors)
-    except InputError as exc:
-        print(f"input error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    print(f"{n} frames written to {args.out}")
+    convert_or_exit(lambda seq, out: import_kitti(seq, out, args.sensors), args.sequence, out=args.out)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,8 @@ every file against the others (one error naming the file) as the pipeline's inpu
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,3 +239,14 @@ def read_kitti_sequence(root: Path) -> KittiSequence:
         if missing:
             raise InputError(f"{missing[0]}: missing (image_2 holds one image per scan)")
     return KittiSequence(root, times, scans, poses, calib, origin, images)
+
+
+def convert_or_exit(convert: Callable[..., int], *args, out: Path) -> None:
+    """The KITTI converters' command lines: run ``convert`` (it returns the frames written) and
+    say so; a missing, malformed or disagreeing input file is one line naming it and exit code 2."""
+    try:
+        n = convert(*args, out)
+    except InputError as exc:
+        print(f"input error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(f"{n} frames written to {out}")
