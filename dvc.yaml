@@ -120,8 +120,44 @@ stages:
     - train
     - executor
     outs:
-    - models
+    - models/table1
     - reports/train:
+        cache: false
+  train_retrieval:
+    cmd: python stages/train_retrieval.py
+    deps:
+    - stages/train_retrieval.py
+    - data/images
+    - streetloc/__init__.py
+    - streetloc/cnn/__init__.py
+    - streetloc/cnn/microbatch.py
+    - streetloc/cnn/network.py
+    - streetloc/cnn/retrieval.py
+    - streetloc/cnn/training.py
+    - streetloc/cnn/training_images.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exacttorch.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/image_files.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/train_retrieval.py
+    params:
+    - retrieval
+    - train.threads
+    - train.split_train_fraction
+    - train.split_seed
+    outs:
+    - models/retrieval
+    - reports/train_retrieval:
         cache: false
   localize:
     cmd: python stages/localize.py
@@ -129,11 +165,13 @@ stages:
     - stages/localize.py
     - data/raw
     - data/images
-    - models
+    - models/table1
+    - models/retrieval
     - streetloc/__init__.py
     - streetloc/cnn/__init__.py
     - streetloc/cnn/microbatch.py
     - streetloc/cnn/network.py
+    - streetloc/cnn/retrieval.py
     - streetloc/cnn/training.py
     - streetloc/cnn/training_images.py
     - streetloc/config/__init__.py
@@ -190,6 +228,7 @@ stages:
     - streetloc/cnn/__init__.py
     - streetloc/cnn/microbatch.py
     - streetloc/cnn/network.py
+    - streetloc/cnn/retrieval.py
     - streetloc/cnn/training.py
     - streetloc/cnn/training_images.py
     - streetloc/config/__init__.py
@@ -362,11 +401,13 @@ stages:
       - data/features
       - reports/queries
       - reports/tracked
-      - models
+      - models/table1
+      - models/retrieval
       - streetloc/__init__.py
       - streetloc/cnn/__init__.py
       - streetloc/cnn/microbatch.py
       - streetloc/cnn/network.py
+      - streetloc/cnn/retrieval.py
       - streetloc/cnn/training.py
       - streetloc/cnn/training_images.py
       - streetloc/config/__init__.py

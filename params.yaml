@@ -148,6 +148,21 @@ train:                        # the Table I CNN (paper II-K)
   micro_batch: 0              # > 0: training steps this many images at a time (memory; docs/scale_and_memory.md)
   stream_images: false        # true: training images read per mini-batch from a scratch file
 
+retrieval:                    # place descriptor trained for retrieval on the map drive (streetloc/cnn/retrieval.py)
+  dim: 256                    # descriptor length (Table I's trunk, its fc layer the embedding)
+  epochs: 3
+  batch_size: 96              # anchors, their positives and their hard negatives, a third each
+  optimizer: adam             # adam | sgd (with momentum)
+  learning_rate: 0.001
+  momentum: 0.9               # sgd only
+  margin: 0.3                 # triplet margin (unit-length descriptors)
+  positive_m: 5.0             # positives: views within this of the anchor, facing the same way
+  negative_m: 7.0             # negatives: views beyond this (BEVPlace++'s 5 / 7 m)
+  shift_px: 6                 # views shifted sideways by up to this many pixels (about 1 m)
+  hard_negatives: true        # each anchor's nearest far view in the last epoch's descriptor joins the batch
+  mining: hardest             # hardest: batch-hard triplets | all: every triplet by metres in the batch
+  seed: 0
+
 localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
   k: 1

@@ -33,7 +33,7 @@ def real_features(dims: int) -> np.ndarray | None:
     from streetloc.config.params import load_params
     from streetloc.imaging.image_files import load_images, read_index
 
-    model_file = Path("models/drives_lidar25d.pt")
+    model_file = Path("models/table1/drives_lidar25d.pt")
     if not model_file.is_file():
         return None
     p = load_params("params.yaml")

@@ -24,13 +24,13 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from streetloc.cnn.network import extract_features, inference_network, load_model
-from streetloc.cnn.training import model_path
+from streetloc.cnn.retrieval import embed_descriptors, load_descriptor
 from streetloc.config.params import load_params
 from streetloc.core.io import read_pcd
 from streetloc.icp.registration import icp_relative_pose, icp_target, yaw_matrix
 from streetloc.imaging.image_files import load_images, read_index
 from streetloc.place.knn import build_index, query_index, vote_and_position
-from streetloc.place.localizer import database_blocks, is_sparse_kind
+from streetloc.place.localizer import database_blocks, is_sparse_kind, mode_model_path
 from streetloc.place.modes import MODES, PIXELS_SIZE
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 
@@ -105,8 +105,15 @@ def main() -> None:
                 def embed(imgs):
                     return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
                                      for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
+            elif mode.kind == "retrieval":
+                model, _, _ = load_descriptor(mode_model_path(models_dir, "drives", mode))
+                sparse = is_sparse_kind(mode.query)
+                net = inference_network(model, sparse_input=sparse)
+
+                def embed(imgs, model=model, net=net, sparse=sparse):
+                    return embed_descriptors(model, imgs, network=net, sparse_input=sparse)
             else:
-                model, _, _ = load_model(model_path(models_dir, "drives", mode.source))
+                model, _, _ = load_model(mode_model_path(models_dir, "drives", mode))
                 sparse = is_sparse_kind(mode.query)  # as localize embeds the queries
                 net = inference_network(model, sparse_input=sparse)
 
@@ -119,7 +126,8 @@ def main() -> None:
             reps = len(db_feats) // len(db)
             streets = np.tile(db["street"].to_numpy(), reps)
             xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
-            index = build_index(db_feats, p.localize.k, p.localize.pca_dims)
+            pca_dims = 0 if mode.kind == "retrieval" else p.localize.pca_dims  # as localize builds it
+            index = build_index(db_feats, p.localize.k, pca_dims)
             if name == "lidar":
                 cnn_lidar = (index, net, model, q_imgs)
             for i in range(len(q_rows)):

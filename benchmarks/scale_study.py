@@ -185,7 +185,9 @@ def stage_train(spec: dict) -> dict:
     model, curve = train_source(tp, images / db_drive, db, source, y, len(classes))
     meta = {"protocol": PROTOCOL, "source": source, "train": params_to_dict(tp), "n_train": len(db),
             "final_loss": curve[-1]["loss"]}
-    save_model(model_path(models, PROTOCOL, source), model, classes, meta)
+    path = model_path(models, PROTOCOL, source)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_model(path, model, classes, meta)
     return {"classes": len(classes), "n_train": len(db), "iterations": len(curve),
             "final_loss": round(float(curve[-1]["loss"]), 6),
             "final_accuracy": round(float(curve[-1]["accuracy"]), 6)}

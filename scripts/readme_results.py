@@ -26,6 +26,8 @@ MODES = (
     ("paper", "LiDAR map, IHS-fusion queries (the paper's method)"),
     ("lidar", "LiDAR map, LiDAR queries"),
     ("lidar_icp", "`lidar` refined by point-to-plane ICP"),
+    ("lidar_retrieval", "LiDAR map, LiDAR queries, descriptor trained for retrieval"),
+    ("lidar_retrieval_icp", "`lidar_retrieval` refined by point-to-plane ICP"),
     ("rgbd", "IHS fusion against IHS fusion"),
     ("depth25d", "camera only: depth at the LiDAR's beams against the LiDAR map"),
     ("depth25d_icp", "`depth25d` refined by ICP of the depth cloud"),

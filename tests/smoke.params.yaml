@@ -135,6 +135,21 @@ images:
   dror_min_radius_m: 0.04
   workers: 2
 
+retrieval:                    # place descriptor trained for retrieval on the map drive (streetloc/cnn/retrieval.py)
+  dim: 64
+  epochs: 1
+  batch_size: 24
+  optimizer: adam             # adam | sgd (with momentum)
+  learning_rate: 0.001
+  momentum: 0.9               # sgd only
+  margin: 0.3
+  positive_m: 5.0
+  negative_m: 7.0
+  shift_px: 6
+  hard_negatives: true
+  mining: hardest
+  seed: 0
+
 train:                        # the Table I CNN (paper II-K)
   epochs: 2
   batch_size: 16

@@ -181,7 +181,8 @@ def test_train_stage_names_a_truncated_image(clone: Path, tmp_path: Path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1
     assert "data/images/map/lidar25d/000003.png" in proc.stderr.strip().splitlines()[-1]
-    assert not (work / "models").exists()
+    models = work / "models"  # at most the empty folder its output would go in
+    assert not models.exists() or not any(models.iterdir())
 
 
 METRIC_KEYS = {"n_queries", "street_accuracy", "macro_f1", "paper_mse", "med_m", "mse_m2", "median_m",
@@ -193,8 +194,9 @@ def _tum(path: Path) -> list[list[str]]:
 
 
 ALL_MODES = {"paper", "lidar", "rgbd", "depth25d", "depth25d_dense", "oracle", "pixels", "scancontext",
-             "lidar_icp", "depth25d_icp"}
-TRACKED = {"paper", "lidar", "rgbd", "depth25d", "pixels", "scancontext", "lidar_icp", "depth25d_icp"}
+             "lidar_icp", "depth25d_icp", "lidar_retrieval", "lidar_retrieval_icp"}
+TRACKED = {"paper", "lidar", "rgbd", "depth25d", "pixels", "scancontext", "lidar_icp", "depth25d_icp",
+           "lidar_retrieval", "lidar_retrieval_icp"}
 
 
 def test_metrics_cover_every_mode_and_protocol(clone: Path):
@@ -212,6 +214,27 @@ def test_metrics_cover_every_mode_and_protocol(clone: Path):
     assert all(metrics["drives_tracked"][m]["n_queries"] == drives[m]["n_queries"] for m in TRACKED)
     report = (clone / "reports" / "report.md").read_text()
     assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
+
+
+def test_retrieval_descriptors_train_on_the_map_database_only(clone: Path):
+    """No query frame enters a descriptor's training, in either protocol."""
+    from streetloc.cnn.retrieval import load_descriptor
+    from streetloc.config.params import load_params
+    from streetloc.core.protocols import PROTOCOLS, protocol_frames
+
+    p = load_params(clone / "params.yaml")
+    map_index = pd.read_csv(clone / "data" / "images" / "map" / "index.csv")
+    query_index = pd.read_csv(clone / "data" / "images" / "query" / "index.csv")
+    for protocol in PROTOCOLS:
+        db, db_drive, queries, q_drive = protocol_frames(protocol, map_index, query_index,
+                                                         p.train.split_train_fraction, p.train.split_seed)
+        _, cfg, meta = load_descriptor(clone / "models" / "retrieval" / f"{protocol}_lidar25d.pt")
+        assert meta["drive"] == db_drive == "map" and meta["train_frames"] == db["frame"].tolist()
+        if q_drive == meta["drive"]:  # random70: the queries are the map drive's other 30 %
+            assert not set(meta["train_frames"]) & set(queries["frame"].tolist())
+        assert cfg.dim == p.retrieval.dim
+        curve = pd.read_csv(clone / "reports" / "train_retrieval" / f"{protocol}_lidar25d.csv")
+        assert len(curve) > 0 and (curve["triplets"] > 0).all()
 
 
 def test_the_track_stage_reads_track_neighbours_views_per_query(clone: Path):
@@ -252,7 +275,7 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
     monkeypatch.setattr(loc, "database_index",
                         lambda mode, *a: built_for.append(mode.query) or real(mode, *a))
     images = clone / "data" / "images"
-    model = clone / "models" / "drives_lidar25d_fov.pt"
+    model = clone / "models" / "table1" / "drives_lidar25d_fov.pt"
     shared: dict = {}
     tables = {name: loc.localize_mode(MODES[name], db, images / "map", queries, images / "query", model,
                                       p.localize, built=shared)[0] for name in ("depth25d", "depth25d_dense")}
@@ -343,7 +366,8 @@ def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     # A sensor fault faults the clear recording: only the faulted sensor is run again and stored.
     runs = {v: json.loads((clone / "reports" / "robustness_modes" / f"{v}.json").read_text())
             for v in params["robustness"]["variants"]}
-    assert runs["dropout_25"]["run"] == ["lidar", "pixels", "scancontext", "lidar_icp"]
+    assert runs["dropout_25"]["run"] == ["lidar", "lidar_retrieval", "lidar_retrieval_icp", "pixels",
+                                         "scancontext", "lidar_icp"]
     assert runs["blackout"]["run"] == ["paper", "rgbd", "depth25d", "depth25d_dense", "depth25d_icp"]
     assert rob["dropout_25"]["rgbd"] == rob["clear"]["rgbd"]
     assert rob["dropout_25"]["depth25d@tracked"] == rob["clear"]["depth25d@tracked"]

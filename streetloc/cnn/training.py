@@ -42,5 +42,15 @@ def train_source(p: TrainParams, drive_dir: Path, rows: pd.DataFrame, kind: str,
         return train_cnn(store, labels, n_classes, cfg)
 
 
+TABLE1_DIR = "table1"  # under ``models/``: the Table I CNNs (the ``train`` stage's output)
+RETRIEVAL_DIR = "retrieval"  # ... the retrieval descriptors (the ``train_retrieval`` stage's)
+
+
 def model_path(models_dir: Path, protocol: str, source: str) -> Path:
-    return models_dir / f"{protocol}_{source}.pt"
+    """The Table I CNN of a protocol and an image source, under ``models_dir`` (``models/``)."""
+    return models_dir / TABLE1_DIR / f"{protocol}_{source}.pt"
+
+
+def retrieval_model_path(models_dir: Path, protocol: str, source: str) -> Path:
+    """The retrieval descriptor of a protocol and an image source, under ``models_dir``."""
+    return models_dir / RETRIEVAL_DIR / f"{protocol}_{source}.pt"

@@ -267,6 +267,25 @@ class TrainParams(_Section):
     stream_images: bool = False
 
 
+class RetrievalParams(_Section):
+    """The ``train_retrieval`` stage: the place descriptor trained for retrieval by metric learning
+    on the map drive (streetloc/cnn/retrieval.py)."""
+
+    dim: int = Field(256, ge=8, le=4096)
+    epochs: int = Field(3, ge=1, le=1000)
+    batch_size: int = Field(96, ge=6, le=4096)  # anchors, positives and hard negatives, a third each
+    optimizer: Literal["adam", "sgd"] = "adam"
+    learning_rate: float = Field(0.001, gt=0.0, le=10.0)
+    momentum: float = Field(0.9, ge=0.0, le=1.0)  # sgd only
+    margin: float = Field(0.3, gt=0.0, le=2.0)
+    positive_m: float = Field(5.0, gt=0.0, le=1000.0)
+    negative_m: float = Field(7.0, gt=0.0, le=1000.0)
+    shift_px: int = Field(6, ge=0, le=100)
+    hard_negatives: bool = True
+    mining: Literal["hardest", "all"] = "hardest"
+    seed: Seed = 0
+
+
 class LocalizeParams(_Section):
     """The ``localize`` stage: CNN features + K-NN (paper II-D, eq. 8)."""
 
@@ -364,6 +383,7 @@ class Params(_Section):
     odometry: OdometryParams = OdometryParams()
     images: ImagesParams = ImagesParams()
     train: TrainParams = TrainParams()
+    retrieval: RetrievalParams = RetrievalParams()
     localize: LocalizeParams = LocalizeParams()
     track: TrackParams = TrackParams()
     robustness: RobustnessParams = RobustnessParams()
@@ -379,6 +399,9 @@ class Params(_Section):
     def _check_consistency(self) -> Params:
         """Rules across keys; they run once every key is valid on its own."""
         w, c, lidar = self.world, self.camera, self.lidar
+        if self.retrieval.negative_m < self.retrieval.positive_m:
+            raise ParamsError(f"retrieval.negative_m: got {self.retrieval.negative_m}, expected at least "
+                              f"retrieval.positive_m ({self.retrieval.positive_m})")
         if w.streets_x >= w.streets:
             raise ParamsError(f"world.streets_x: got {w.streets_x}, expected 0 (half) or fewer than "
                               f"world.streets ({w.streets})")

@@ -12,8 +12,10 @@ import pandas as pd
 from streetloc.core.io import InputError, atomic_dir, atomic_write_text, to_json
 from streetloc.evaluation.plots import robustness_figure
 
+HEADLINE_MODES = ("lidar", "lidar_icp", "lidar_retrieval", "depth25d")
 
-def robustness_headline(data: dict, modes: tuple[str, ...] = ("lidar", "lidar_icp", "depth25d")) -> dict:
+
+def robustness_headline(data: dict, modes: tuple[str, ...] = HEADLINE_MODES) -> dict:
     """Per headline mode, single frame and tracked: the worst and the mean street accuracy over
     the variants of a robustness summary (``{variant: {mode: metrics}}``, ``clear`` left out)."""
     variants = [v for v in data if v != "clear"]

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from streetloc.cnn.network import save_model
-from streetloc.cnn.training import SOURCES, model_path, train_source
+from streetloc.cnn.training import SOURCES, TABLE1_DIR, model_path, train_source
 from streetloc.config.params import ExecutorParams, TrainParams, params_to_dict
 from streetloc.core.executor import open_executor
 from streetloc.core.io import atomic_dir, atomic_write_text
@@ -43,7 +43,8 @@ def _train_task(task: _TrainTask) -> str:
     model, curve = train_source(p, task.drive_dir, task.db, task.source, task.y, len(task.classes))
     meta = {"protocol": task.protocol, "source": task.source, "train": params_to_dict(p),
             "n_train": len(task.db), "final_loss": curve[-1]["loss"]}
-    save_model(model_path(task.models_dir, task.protocol, task.source), model, task.classes, meta)
+    path = task.models_dir / model_path(Path(), task.protocol, task.source).name
+    save_model(path, model, task.classes, meta)
     atomic_write_text(task.curves_dir / f"{task.protocol}_{task.source}.csv",
                       pd.DataFrame(curve).to_csv(index=False))
     last = curve[-1]
@@ -53,10 +54,11 @@ def _train_task(task: _TrainTask) -> str:
 
 def run_train_stage(p: TrainParams, images_dir: Path, models_dir: Path, curves_dir: Path,
                     executor: ExecutorParams | None = None) -> None:
-    """Every CNN, on ``executor`` (None: local processes, here one after another)."""
+    """Every CNN under ``models_dir / table1``, on ``executor`` (None: local processes, here one
+    after another)."""
     with open_executor(executor) as ex:
         map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
-        with atomic_dir(models_dir) as tmp_models, atomic_dir(curves_dir) as tmp_curves:
+        with atomic_dir(models_dir / TABLE1_DIR) as tmp_models, atomic_dir(curves_dir) as tmp_curves:
             ex.check_shared(tmp_models)
             tasks = []
             for protocol in PROTOCOLS:

@@ -44,7 +44,8 @@ from streetloc.cnn.network import (
     load_model,
     return_freed_memory,
 )
-from streetloc.cnn.training import model_path
+from streetloc.cnn.retrieval import embed_descriptors, load_descriptor
+from streetloc.cnn.training import model_path, retrieval_model_path
 from streetloc.config.params import LocalizeParams
 from streetloc.core.io import (
     InputError,
@@ -133,6 +134,16 @@ def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
             return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
                              for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
         return embed
+    if mode.kind == "retrieval":
+        descriptor, _, _ = load_descriptor(model_file)
+        nets_r: dict[bool, object] = {}
+
+        def describe(imgs: np.ndarray, kind: str) -> np.ndarray:
+            sparse = is_sparse_kind(kind)
+            if sparse not in nets_r:
+                nets_r[sparse] = inference_network(descriptor, sparse_input=sparse)
+            return embed_descriptors(descriptor, imgs, p.batch_size, nets_r[sparse], sparse_input=sparse)
+        return describe
     model, _, _ = load_model(model_file)
     nets: dict[bool, object] = {}
 
@@ -168,8 +179,10 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
         if feats is None:
             feats = np.empty((len(blocks) * len(db), block.shape[1]), np.float32)
         feats[b * len(db):(b + 1) * len(db)] = block
-    # The track stage reads each query's track_neighbours nearest views, the vote its k.
-    return build_index(feats, max(p.k, p.track_neighbours), p.pca_dims, spec=index_spec(p))
+    # The track stage reads each query's track_neighbours nearest views, the vote its k. A
+    # retrieval descriptor is compact and unit-length as trained: not projected.
+    pca_dims = 0 if mode.kind == "retrieval" else p.pca_dims
+    return build_index(feats, max(p.k, p.track_neighbours), pca_dims, spec=index_spec(p))
 
 
 # Images read and embedded at a time (memory: a city's drive is thousands of images).
@@ -336,6 +349,15 @@ def trajectory_tum(table: pd.DataFrame, query_poses: pd.DataFrame, db_poses: pd.
     return "# timestamp tx ty tz qx qy qz qw\n" + tum_lines(q["time_s"].to_numpy(), xyz, quat)
 
 
+def mode_model_path(models_dir: Path, protocol: str, mode: Mode) -> Path | None:
+    """The model file a mode embeds with (None: a mode without one)."""
+    if mode.source is None:
+        return None
+    if mode.kind == "retrieval":
+        return retrieval_model_path(models_dir, protocol, mode.source)
+    return model_path(models_dir, protocol, mode.source)
+
+
 def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
                  p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
                  modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None
@@ -376,9 +398,10 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
             tables[name] = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud),
                                            targets, reuse, mode.cloud, sensors, p.icp_threads)
         else:
-            model_file = model_path(models_dir, protocol, mode.source) if mode.source else None
+            model_file = mode_model_path(models_dir, protocol, mode)
             if model_file is not None and not model_file.is_file():
-                raise InputError(f"{model_file}: missing (run the train stage first)")
+                stage = "train_retrieval" if mode.kind == "retrieval" else "train"
+                raise InputError(f"{model_file}: missing (run the {stage} stage first)")
             tables[name], near = localize_mode(mode, db, database.images, queries, query.images,
                                                model_file, p,
                                                index_file, reuse_indexes, built)

@@ -10,8 +10,8 @@ from streetloc.imaging.kinds import kind_sensor
 
 @dataclass(frozen=True)
 class Mode:
-    kind: str  # "cnn" | "oracle" | "pixels" | "scancontext" | "icp"
-    source: str | None = None  # the CNN's training images
+    kind: str  # "cnn" | "retrieval" | "oracle" | "pixels" | "scancontext" | "icp"
+    source: str | None = None  # the CNN's (or the retrieval descriptor's) training images
     database: str | None = None
     database_back: str | None = None  # the database view facing the other way ("rot180": turn the image)
     query: str | None = None
@@ -30,6 +30,10 @@ MODES: dict[str, Mode] = {
     "depth25d_dense": Mode("cnn", "lidar25d_fov", "lidar25d_fov", "lidar25d_fov_back", "depth25d_dense",
                            turned_views=True),
     "oracle": Mode("oracle"),
+    # The place descriptor trained for retrieval (streetloc/cnn/retrieval.py) on the map's LiDAR
+    # 2.5D views, LiDAR 2.5D → LiDAR 2.5D as `lidar`; and its ICP refinement.
+    "lidar_retrieval": Mode("retrieval", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
+    "lidar_retrieval_icp": Mode("icp", refines="lidar_retrieval", cloud="lidar"),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
     "scancontext": Mode("scancontext"),
@@ -38,7 +42,7 @@ MODES: dict[str, Mode] = {
     "depth25d_icp": Mode("icp", refines="depth25d", cloud="depth"),
 }
 # The modes whose K nearest views the ``track`` stage filters over a drive.
-DISTANCE_MODES = ("paper", "lidar", "rgbd", "depth25d", "scancontext", "pixels")
+DISTANCE_MODES = ("paper", "lidar", "rgbd", "depth25d", "scancontext", "pixels", "lidar_retrieval")
 # ... and the ICP modes that refine their tracked estimates.
 TRACKED_MODES = DISTANCE_MODES + tuple(n for n, m in MODES.items() if m.kind == "icp")
 ICP_TARGETS = "icp_targets"  # ``<protocol>_icp_targets.npz``: the map scans as ICP targets
