@@ -134,23 +134,16 @@ def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
             return np.stack([cv2.resize(im, (PIXELS_SIZE, PIXELS_SIZE), interpolation=cv2.INTER_AREA)
                              for im in imgs]).reshape(len(imgs), -1).astype(np.float32)
         return embed
-    if mode.kind == "retrieval":
-        descriptor, _, _ = load_descriptor(model_file)
-        nets_r: dict[bool, object] = {}
-
-        def describe(imgs: np.ndarray, kind: str) -> np.ndarray:
-            sparse = is_sparse_kind(kind)
-            if sparse not in nets_r:
-                nets_r[sparse] = inference_network(descriptor, sparse_input=sparse)
-            return embed_descriptors(descriptor, imgs, p.batch_size, nets_r[sparse], sparse_input=sparse)
-        return describe
-    model, _, _ = load_model(model_file)
+    retrieval = mode.kind == "retrieval"  # a retrieval descriptor, else a Table I CNN's features
+    model = load_descriptor(model_file)[0] if retrieval else load_model(model_file)[0]
     nets: dict[bool, object] = {}
 
     def embed(imgs: np.ndarray, kind: str) -> np.ndarray:
         sparse = is_sparse_kind(kind)
         if sparse not in nets:
             nets[sparse] = inference_network(model, sparse_input=sparse)
+        if retrieval:
+            return embed_descriptors(model, imgs, p.batch_size, nets[sparse], sparse_input=sparse)
         return extract_features(model, imgs, p.feature_layer, p.batch_size, nets[sparse], sparse_input=sparse)
     return embed
 
