@@ -145,6 +145,7 @@ stages:
     - streetloc/core/logs.py
     - streetloc/core/protocols.py
     - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
     - streetloc/exact/exacttorch.py
     - streetloc/imaging/__init__.py
     - streetloc/imaging/image_files.py

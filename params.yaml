@@ -155,6 +155,7 @@ retrieval:                    # place descriptor trained for retrieval on the ma
   optimizer: adam             # adam | sgd (with momentum)
   learning_rate: 0.001
   momentum: 0.9               # sgd only
+  schedule: cosine            # constant | cosine (the learning rate decayed to 0 along the steps)
   margin: 0.3                 # triplet margin (unit-length descriptors)
   positive_m: 5.0             # positives: views within this of the anchor, facing the same way
   negative_m: 7.0             # negatives: views beyond this (BEVPlace++'s 5 / 7 m)

@@ -142,6 +142,7 @@ retrieval:                    # place descriptor trained for retrieval on the ma
   optimizer: adam             # adam | sgd (with momentum)
   learning_rate: 0.001
   momentum: 0.9               # sgd only
+  schedule: cosine            # constant | cosine (the learning rate decayed to 0 along the steps)
   margin: 0.3
   positive_m: 5.0
   negative_m: 7.0

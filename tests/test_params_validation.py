@@ -63,6 +63,7 @@ BAD_PARAMS = [
     ("retrieval.negative_m", 3.0, "expected at least retrieval.positive_m"),
     ("retrieval.batch_size", 4, "allowed range [6,"),
     ("retrieval.hard_negatives", "often", "expected true/false"),
+    ("retrieval.schedule", "linear", "expected one of constant, cosine"),
     ("train.labels", "city", "expected one of street, place"),
     ("train.split_train_fraction", 1.0, "allowed range [0.05, 0.95]"),
     ("train.learning_rate", 0.0, "allowed range (0.0,"),

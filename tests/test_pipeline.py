@@ -332,6 +332,52 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
             assert tracked[name].to_csv(index=False, float_format="%.6f") == saved, (name, threads)
 
 
+def test_icp_tables_do_not_depend_on_shared_query_clouds(clone: Path):
+    """A query drive's ICP sources made once and shared by every ICP mode, single frame and
+    tracked (as ``localize_variant`` does), whole or within a budget that keeps only some,
+    give the tables the stages wrote."""
+    from streetloc.config.params import load_params
+    from streetloc.icp.query_icp import QueryClouds, refine_with_icp
+    from streetloc.icp.registration import icp_spec
+    from streetloc.imaging.image_files import read_index
+    from streetloc.place.localizer import localize_all
+    from streetloc.place.modes import ICP_TARGETS, MODES
+    from streetloc.tracking.bayes_filter import TrackSpec
+    from streetloc.tracking.drive_tracking import read_neighbours, track_all
+
+    p = load_params(clone / "params.yaml")
+    images, raw = clone / "data" / "images", clone / "data" / "raw"
+    db, queries = read_index(images, "map"), read_index(images, "query")
+    sensors = json.loads((raw / "map" / "sensors.json").read_text())
+    targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
+    database = DriveFrames(db, raw / "map", images / "map")
+    query = DriveFrames(queries, raw / "query", images / "query")
+    tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors,
+                          modes=("lidar", "depth25d"))
+    near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
+                               db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
+    poses = pd.read_csv(raw / "query" / "poses.csv")
+    whole = QueryClouds()
+    refine_with_icp(tables["lidar"], database, query, icp_spec("lidar"), targets, True, "lidar", sensors, 1,
+                    whole)
+    budget = whole.kept_bytes // 3
+    for clouds in (QueryClouds(), QueryClouds(budget)):
+        for name in ("lidar_icp", "depth25d_icp"):
+            mode = MODES[name]
+            table = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud), targets,
+                                    True, mode.cloud, sensors, 2, clouds)
+            saved = (clone / "reports" / "queries" / f"drives_{name}.csv").read_text()
+            assert table.to_csv(index=False, float_format="%.6f") == saved, (name, clouds.budget_bytes)
+        tracked = track_all(database, query, poses, near, TrackSpec(**p.track.model_dump()), sensors, targets,
+                            clouds=clouds)
+        for name in ("lidar_icp", "depth25d_icp"):
+            saved = (clone / "reports" / "tracked" / f"{name}.csv").read_text()
+            written = tracked[name].to_csv(index=False, float_format="%.6f")
+            assert written == saved, (name, clouds.budget_bytes)
+        assert clouds.kept_bytes <= clouds.budget_bytes
+    assert len(whole) == len(queries) and 0 < len(clouds) < len(queries)
+
+
 def test_trajectories_share_the_query_timestamps(clone: Path):
     import numpy as np
 

@@ -1,5 +1,7 @@
 """The retrieval descriptor: the miner by metres, its training and its determinism."""
 
+import dataclasses
+
 import numpy as np
 import torch
 
@@ -128,3 +130,13 @@ def test_cross_modal_training_runs_on_anchor_only_views():
     cfg = RetrievalConfig(dim=16, epochs=2, batch_size=12, shift_px=2, threads=1)
     _, curve = train_place_descriptor(views, xy, cfg)
     assert len(curve) == 2 * 24 // (12 // 3) and all(c["triplets"] > 0 for c in curve)
+
+
+def test_cosine_schedule_changes_the_steps_not_the_start():
+    images, xy = _street_views(24)
+    base = RetrievalConfig(dim=16, epochs=2, batch_size=12, shift_px=2, threads=1)
+    assert base.schedule == "cosine"
+    _, cosine = train_place_descriptor(images, xy, base)
+    _, constant = train_place_descriptor(images, xy, dataclasses.replace(base, schedule="constant"))
+    assert constant[0] == cosine[0]  # the first step at the full rate either way
+    assert [c["loss"] for c in constant] != [c["loss"] for c in cosine]

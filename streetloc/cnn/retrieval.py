@@ -21,6 +21,10 @@ embedded again at each epoch's start; the first epoch's negatives are random). I
 every anchor is paired with its hardest positive and hardest negative among all the batch's
 views (batch-hard, :func:`metre_triplets`).
 
+The optimiser is Adam (or SGD) at ``learning_rate``, decayed to 0 along the training's steps by
+a half cosine (``schedule: cosine``; ``constant`` keeps it): the last steps, at a small rate,
+settle the descriptor where a constant rate keeps it moving (measured in docs/localization.md).
+
 Views are augmented as a query drive differs from the map's: shifted sideways by up to
 ``shift_px`` pixels (the query's lateral offset; 0.18 m pixels at the default extent).
 
@@ -32,6 +36,7 @@ CPU-independent kernels, ``streetloc.exact.exacttorch``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -48,6 +53,7 @@ from streetloc.cnn.network import (
     set_deterministic,
 )
 from streetloc.cnn.training_images import ImageStore, MemoryImages
+from streetloc.exact import exactmath
 from streetloc.exact.exacttorch import torch
 
 
@@ -64,6 +70,7 @@ class RetrievalConfig:
     shift_px: int = 6
     hard_negatives: bool = True
     optimizer: str = "adam"  # adam | sgd (with momentum)
+    schedule: str = "cosine"  # constant | cosine: the learning rate decayed to 0 along the steps
     mining: str = "hardest"  # hardest: batch-hard triplets; all: every triplet by metres of the batch
     seed: int = 0
     threads: int = 2
@@ -257,7 +264,8 @@ def train_place_descriptor(views: DriveViews | np.ndarray, xy: np.ndarray, cfg: 
     database = np.array([k.database for k in views.kinds], dtype=bool)
     facing = np.array([k.turned for k in views.kinds], dtype=bool)
     curve, iteration = [], 0
-    steps = tqdm(total=cfg.epochs * -(-len(usable) // per_batch), desc=progress, unit="step", leave=False,
+    total_steps = cfg.epochs * -(-len(usable) // per_batch)
+    steps = tqdm(total=total_steps, desc=progress, unit="step", leave=False,
                  disable=None if progress else True)
     model.train()
     for epoch in range(cfg.epochs):
@@ -277,6 +285,10 @@ def train_place_descriptor(views: DriveViews | np.ndarray, xy: np.ndarray, cfg: 
             kinds = np.concatenate([kind_a, kind_p, kind_n])
             shifts = rng.integers(-cfg.shift_px, cfg.shift_px + 1, len(frames))
             batch = shift_sideways(views.images(frames, kinds), shifts)
+            if cfg.schedule == "cosine":  # the cosine by streetloc.exact (the same on every CPU)
+                decay = 0.5 * (1.0 + float(exactmath.cos(np.array(math.pi * iteration / total_steps))))
+                for group in opt.param_groups:
+                    group["lr"] = cfg.learning_rate * decay
             opt.zero_grad()
             emb = nn.functional.normalize(model(images_to_tensor(batch)), dim=1)
             # Batch distances for mining; the loss measures its own from the same embeddings.

@@ -277,6 +277,7 @@ class RetrievalParams(_Section):
     optimizer: Literal["adam", "sgd"] = "adam"
     learning_rate: float = Field(0.001, gt=0.0, le=10.0)
     momentum: float = Field(0.9, ge=0.0, le=1.0)  # sgd only
+    schedule: Literal["constant", "cosine"] = "cosine"  # cosine: decayed to 0 along the steps
     margin: float = Field(0.3, gt=0.0, le=2.0)
     positive_m: float = Field(5.0, gt=0.0, le=1000.0)
     negative_m: float = Field(7.0, gt=0.0, le=1000.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -23,6 +24,7 @@ from streetloc.core.protocols import DriveFrames
 from streetloc.icp.registration import (
     IcpSpec,
     icp_relative_pose,
+    icp_source,
     icp_target,
     plausible_registration,
     refine_pose,
@@ -78,18 +80,57 @@ def query_cloud(q_raw: Path, frame: int, cloud: str, camera: CameraModel | None,
     return pts if min_z_m is None else pts[pts[:, 2] > min_z_m]
 
 
+class QueryClouds:
+    """One query drive's ICP sources (:func:`streetloc.icp.registration.icp_source` of
+    :func:`query_cloud`), made once per frame and kept for every mode that registers the frame
+    again: reading a scan and de-noising it costs more than registering it, and a variant's
+    drive is registered by up to four LiDAR ICP modes (single frame and tracked). Clouds are
+    kept up to ``budget_bytes`` (the first frames asked for); beyond it they are made afresh
+    each time, with the same result. Shared by threads (a lock guards the store)."""
+
+    def __init__(self, budget_bytes: int = 256 << 20) -> None:
+        self.budget_bytes = budget_bytes
+        self._kept: dict[tuple, np.ndarray | None] = {}
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        """How many sources are kept."""
+        return len(self._kept)
+
+    @property
+    def kept_bytes(self) -> int:
+        return self._bytes
+
+    def get(self, key: tuple, make: Callable[[], np.ndarray | None]) -> np.ndarray | None:
+        """The source kept under ``key``, else ``make()`` (kept while the budget lasts)."""
+        with self._lock:
+            if key in self._kept:
+                return self._kept[key]
+        source = make()
+        size = 0 if source is None else source.nbytes
+        with self._lock:
+            if key not in self._kept and self._bytes + size <= self.budget_bytes:
+                self._kept[key] = source
+                self._bytes += size
+        return source
+
+
 class QueryRegistration:
     """Point-to-plane ICP of one query drive's frames against the map's saved scans.
 
     :meth:`register` aligns a query frame's ``cloud`` (:func:`query_cloud`) with a map frame's
     target from an initial relative pose; :meth:`world_pose` turns the result into a world
     pose. The tracked ICP modes (:mod:`streetloc.tracking.icp_follow`) register each frame at a guess of
-    their own, :func:`refine_with_icp` at the match."""
+    their own, :func:`refine_with_icp` at the match. ``clouds``: the drive's sources shared
+    with the other modes registering it (None: made here, the last one kept)."""
 
     def __init__(self, db: pd.DataFrame, q_raw: Path, spec: IcpSpec, targets: dict[int, tuple],
-                 cloud: str = "lidar", sensors: dict | None = None) -> None:
+                 cloud: str = "lidar", sensors: dict | None = None,
+                 clouds: QueryClouds | None = None) -> None:
         self.spec, self.targets, self.cloud, self.q_raw = spec, targets, cloud, q_raw
-        self._last: tuple[int, np.ndarray] | None = None  # (frame, its cloud)
+        self.clouds = clouds if clouds is not None else QueryClouds(0)
+        self._last: tuple[int, np.ndarray | None] | None = None  # (frame, its source)
         self.db_by_frame = db.set_index("frame")
         self.camera = CameraModel.from_sensors(sensors) if cloud == "depth" else None
         self.max_range = sensors["lidar"]["max_range_m"] if sensors is not None else math.inf
@@ -101,22 +142,28 @@ class QueryRegistration:
             # Level ground under the sensor (the city's roads are flat; the robot barely tilts).
             self.min_z = spec.min_height_m - lidar_height_m(sensors)
 
-    def query_points(self, query_frame: int) -> np.ndarray:
-        # The last frame's cloud is kept: a tracked frame is often registered twice in a row
-        # (from the odometry's prediction, then at the filter's match), and reading and
-        # de-noising its scan costs more than one registration.
+    def _make_source(self, query_frame: int) -> np.ndarray | None:
+        points = query_cloud(self.q_raw, query_frame, self.cloud, self.camera, self.max_range,
+                             self.dror_azimuth, self.min_z)
+        return icp_source(points, self.spec) if len(points) >= 3 else None
+
+    def query_source(self, query_frame: int) -> np.ndarray | None:
+        """A query frame's ICP source (None: fewer than three points to register). The last
+        frame's is kept here too: a tracked frame is often registered twice in a row (from the
+        odometry's prediction, then at the filter's match)."""
         if self._last is None or self._last[0] != query_frame:
-            self._last = query_frame, query_cloud(self.q_raw, query_frame, self.cloud, self.camera,
-                                                  self.max_range, self.dror_azimuth, self.min_z)
+            key = (str(self.q_raw), query_frame, self.cloud, self.spec, self.dror_azimuth, self.min_z,
+                   self.max_range)
+            self._last = query_frame, self.clouds.get(key, lambda: self._make_source(query_frame))
         return self._last[1]
 
     def register(self, query_frame: int, map_frame: int, init: np.ndarray) -> tuple[np.ndarray, float] | None:
         """(relative pose, fitness) of the query in the map frame's sensor frame, or None when
         the query cloud has nothing to register (a blank depth image)."""
-        q_pts = self.query_points(query_frame)
-        if len(q_pts) < 3:
+        source = self.query_source(query_frame)
+        if source is None:
             return None
-        return icp_relative_pose(q_pts, self.targets[map_frame], init, self.spec)
+        return icp_relative_pose(source, self.targets[map_frame], init, self.spec, downsampled=True)
 
     def world_pose(self, map_frame: int, rel: np.ndarray) -> tuple[np.ndarray, float]:
         row = self.db_by_frame.loc[map_frame]
@@ -144,14 +191,16 @@ def contiguous_blocks(n: int, parts: int) -> list[range]:
 
 def refine_with_icp(table: pd.DataFrame, database: DriveFrames, query: DriveFrames, spec: IcpSpec,
                     targets_file: Path | None = None, reuse: bool = False, cloud: str = "lidar",
-                    sensors: dict | None = None, threads: int = 1) -> pd.DataFrame:
+                    sensors: dict | None = None, threads: int = 1, clouds: QueryClouds | None = None
+                    ) -> pd.DataFrame:
     """A mode's estimates refined by point-to-plane ICP of the query's ``cloud`` (its LiDAR
     scan, or its camera's depth cloud: :func:`query_cloud`) against the top-1 map scan,
     initialised from the match (turned round by 180° when the match was a turned view)
     (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`).
     A registration that fails :func:`streetloc.icp.registration.plausible_registration` (or a cloud with
     nothing to register) keeps the mode's own estimate (``icp_accepted`` 0). The queries are
-    registered ``threads`` blocks at a time (the same table whatever ``threads``)."""
+    registered ``threads`` blocks at a time (the same table whatever ``threads``); ``clouds``:
+    the query drive's sources shared with other ICP modes (:class:`QueryClouds`)."""
     db, db_raw, queries, q_raw = database.rows, database.raw, query.rows, query.raw
     out = table.copy()
     targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
@@ -159,7 +208,7 @@ def refine_with_icp(table: pd.DataFrame, database: DriveFrames, query: DriveFram
                     table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()))
 
     def refine_block(block: range) -> list[tuple[float, float, float, float, int]]:
-        registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors)  # one per thread
+        registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors, clouds)  # one per thread
         refined = []
         for qf, mf, turned, own in (rows[i] for i in block):
             fit, keep = 0.0, False

@@ -87,15 +87,24 @@ def icp_target(map_points: np.ndarray, spec: IcpSpec = IcpSpec()) -> tuple[np.nd
     return np.asarray(pcd.points, np.float32), np.asarray(pcd.normals, np.float32)
 
 
+def icp_source(query_points: np.ndarray, spec: IcpSpec = IcpSpec()) -> np.ndarray:
+    """A query cloud as ICP's source: its points voxel-downsampled (float64), what
+    :func:`icp_relative_pose` registers. Made once per query frame where several modes
+    register the same frame (:class:`streetloc.icp.query_icp.QueryClouds`)."""
+    o3d = _open3d()
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(query_points, dtype=np.float64)))
+    return np.asarray(source.voxel_down_sample(spec.voxel_m).points)
+
+
 def icp_relative_pose(query_points: np.ndarray, target: tuple[np.ndarray, np.ndarray], init: np.ndarray,
-                      spec: IcpSpec = IcpSpec()) -> tuple[np.ndarray, float]:
+                      spec: IcpSpec = IcpSpec(), downsampled: bool = False) -> tuple[np.ndarray, float]:
     """The 4×4 pose of the query sensor in the map sensor's frame (query → map points), from
     ``init``, against the map scan's :func:`icp_target`; and the fitness (fraction of query
     points with a correspondence, in the first pass). Point-to-plane reads the target's
-    normals only."""
+    normals only. ``downsampled``: ``query_points`` is already :func:`icp_source`'s result."""
     o3d = _open3d()
-    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(query_points, dtype=np.float64)))
-    source = source.voxel_down_sample(spec.voxel_m)
+    points = query_points if downsampled else icp_source(query_points, spec)
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
     target_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target[0].astype(np.float64)))
     target_pcd.normals = o3d.utility.Vector3dVector(target[1].astype(np.float64))
     def register(distance: float, start: np.ndarray):

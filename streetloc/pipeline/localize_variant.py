@@ -24,6 +24,7 @@ from streetloc.core.protocols import DriveFrames
 from streetloc.core.stage_times import log_variant_done
 from streetloc.core.variant_files import VariantRecording
 from streetloc.evaluation.tables import table_metrics
+from streetloc.icp.query_icp import QueryClouds
 from streetloc.imaging.image_files import read_index
 from streetloc.place.localizer import localize_all
 from streetloc.place.modes import ICP_TARGETS, MODES, TRACKED_MODES
@@ -53,12 +54,13 @@ def run_localize_variant_stage(params: Params, name: str, raw_dir: Path, images_
     database = DriveFrames(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map")
     query = DriveFrames(pd.read_csv(recording.images / "index.csv"), recording.raw, recording.images)
     near: dict = {}
+    clouds = QueryClouds()  # the variant drive's ICP sources, for single-frame and tracked ICP alike
     tables = localize_all(database, query, models_dir, "drives", params.localize, sensors, index_dir,
-                          reuse_indexes=True, modes=rerun, neighbours=near)
+                          reuse_indexes=True, modes=rerun, neighbours=near, clouds=clouds)
     poses_path = (recording.raw if (recording.raw / "poses.csv").is_file() else clear_raw) / "poses.csv"
     targets = index_dir / f"drives_{ICP_TARGETS}.npz"
     tracked = track_all(database, query, pd.read_csv(poses_path), near,
-                        TrackSpec(**params.track.model_dump()), sensors, targets, True, poses_path)
+                        TrackSpec(**params.track.model_dump()), sensors, targets, True, poses_path, clouds)
     for mode in MODES:
         if mode not in tables:
             tables[mode] = _saved_table(queries_dir / f"drives_{mode}.csv", "localize")

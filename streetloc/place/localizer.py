@@ -55,7 +55,7 @@ from streetloc.core.io import (
     tum_lines,
 )
 from streetloc.core.protocols import DriveFrames
-from streetloc.icp.query_icp import refine_with_icp, wrap_angles
+from streetloc.icp.query_icp import QueryClouds, refine_with_icp, wrap_angles
 from streetloc.icp.registration import (
     icp_spec,
 )
@@ -353,8 +353,8 @@ def mode_model_path(models_dir: Path, protocol: str, mode: Mode) -> Path | None:
 
 def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
                  p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
-                 modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None
-                 ) -> dict[str, pd.DataFrame]:
+                 modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None,
+                 clouds: QueryClouds | None = None) -> dict[str, pd.DataFrame]:
     """The per-query table of each of ``modes`` for one database and one set of queries.
 
     With ``index_dir`` each mode's database index (for the ICP modes: the map scans as ICP
@@ -364,7 +364,10 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
     that mode too. With ``neighbours`` (a dict) each of :data:`DISTANCE_MODES` asked for
     leaves there its (views, distances) of every query (:func:`neighbour_views`).
     ``p.low_memory`` returns the process's freed memory to the system from here on.
+    ``clouds``: the query drive's ICP sources, shared by the ICP modes (and, where the caller
+    passes its own, by the tracked ones after them).
     """
+    clouds = clouds if clouds is not None else QueryClouds()
     if p.low_memory:
         return_freed_memory()
     for name in modes:
@@ -389,7 +392,7 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
             tables[name] = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud),
-                                           targets, reuse, mode.cloud, sensors, p.icp_threads)
+                                           targets, reuse, mode.cloud, sensors, p.icp_threads, clouds)
         else:
             model_file = mode_model_path(models_dir, protocol, mode)
             if model_file is not None and not model_file.is_file():

@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 from streetloc.core.io import InputError, read_npz
 from streetloc.core.protocols import DriveFrames
 from streetloc.icp.query_icp import (
+    QueryClouds,
     QueryRegistration,
     contiguous_blocks,
     map_icp_targets,
@@ -82,8 +83,12 @@ def tracked_table(views: MapViews, queries: pd.DataFrame, odometry: pd.DataFrame
 def track_all(database: DriveFrames, query: DriveFrames, query_poses: pd.DataFrame,
               neighbours: dict[str, tuple[np.ndarray, np.ndarray]], spec: TrackSpec, sensors: dict,
               targets_file: Path | None, reuse_targets: bool = True,
-              poses_path: Path | str = "poses.csv") -> dict[str, pd.DataFrame]:
-    """Tracked tables of every mode in ``neighbours`` and of the ICP modes refining them."""
+              poses_path: Path | str = "poses.csv", clouds: QueryClouds | None = None
+              ) -> dict[str, pd.DataFrame]:
+    """Tracked tables of every mode in ``neighbours`` and of the ICP modes refining them
+    (``clouds``: the query drive's ICP sources, shared with the single-frame ICP modes where
+    given, else shared by the tracked ones)."""
+    clouds = clouds if clouds is not None else QueryClouds()
     db, queries = database.rows, query.rows
     views = MapViews.from_poses(db)
     odometry = query_odometry(query_poses, queries["frame"].to_numpy(), poses_path)
@@ -92,13 +97,13 @@ def track_all(database: DriveFrames, query: DriveFrames, query_poses: pd.DataFra
     for name, mode in MODES.items():
         if mode.kind == "icp" and mode.refines in tables:
             tables[name] = tracked_icp_table(tables[mode.refines], database, query, odometry,
-                                             mode.cloud, sensors, targets_file, reuse_targets, spec)
+                                             mode.cloud, sensors, targets_file, reuse_targets, spec, clouds)
     return tables
 
 
 def tracked_icp_table(own: pd.DataFrame, database: DriveFrames, query: DriveFrames, odometry: pd.DataFrame,
                       cloud: str, sensors: dict, targets_file: Path | None, reuse_targets: bool,
-                      spec: TrackSpec) -> pd.DataFrame:
+                      spec: TrackSpec, clouds: QueryClouds | None = None) -> pd.DataFrame:
     """A tracked ICP mode's table: the query's ``cloud`` registered along the drive
     (:func:`streetloc.tracking.icp_follow.follow_drive`) from the tracked table ``own``'s estimates.
     A segment (a street's drive) starts afresh, so the segments are followed
@@ -119,7 +124,7 @@ def tracked_icp_table(own: pd.DataFrame, database: DriveFrames, query: DriveFram
 
     def follow_frames(frames: range) -> list[FollowResult]:
         """``follow_drive`` over frames that start a segment and end one."""
-        registration = QueryRegistration(db, q_raw, icp, targets, cloud, sensors)  # one per thread
+        registration = QueryRegistration(db, q_raw, icp, targets, cloud, sensors, clouds)  # one per thread
         first = frames.start
 
         def register_at(t: int, predicted: np.ndarray):
