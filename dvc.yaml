@@ -202,6 +202,7 @@ stages:
     - streetloc/place/knn.py
     - streetloc/place/localizer.py
     - streetloc/place/modes.py
+    - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
     - streetloc/sensor_models/__init__.py
     - streetloc/sensor_models/beams.py
@@ -224,7 +225,7 @@ stages:
     - data/images
     - reports/queries
     - data/neighbours
-    - data/features
+    - data/features/drives_icp_targets.npz
     - streetloc/__init__.py
     - streetloc/cnn/__init__.py
     - streetloc/cnn/microbatch.py
@@ -259,6 +260,7 @@ stages:
     - streetloc/place/knn.py
     - streetloc/place/localizer.py
     - streetloc/place/modes.py
+    - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
     - streetloc/sensor_models/__init__.py
     - streetloc/sensor_models/beams.py
@@ -397,11 +399,9 @@ stages:
       - data/robustness/${item}
       - reports/robustness_modes/${item}.json
       - data/raw/map/sensors.json
-      - data/raw/query/poses.csv
       - data/images/map/index.csv
       - data/features
       - reports/queries
-      - reports/tracked
       - models/table1
       - models/retrieval
       - streetloc/__init__.py
@@ -443,7 +443,69 @@ stages:
       - streetloc/place/knn.py
       - streetloc/place/localizer.py
       - streetloc/place/modes.py
+      - streetloc/place/result_tables.py
       - streetloc/place/scancontext.py
+      - streetloc/sensor_models/__init__.py
+      - streetloc/sensor_models/beams.py
+      - streetloc/sensor_models/intensity.py
+      - streetloc/sim/__init__.py
+      - streetloc/sim/odometry.py
+      - streetloc/sim/world.py
+      - streetloc/tracking/__init__.py
+      - streetloc/tracking/bayes_filter.py
+      params:
+      - localize
+      - train.seed
+      - train.threads
+      outs:
+      - data/robustness_neighbours/${item}
+      - reports/robustness/${item}.json:
+          cache: false
+  track_variant:
+    foreach: ${robustness.variants}
+    do:
+      cmd: python stages/track_variant.py ${item}
+      deps:
+      - stages/track_variant.py
+      - data/robustness/${item}
+      - reports/robustness_modes/${item}.json
+      - data/robustness_neighbours/${item}
+      - data/raw/map/sensors.json
+      - data/raw/query/poses.csv
+      - data/images/map/index.csv
+      - data/features/drives_icp_targets.npz
+      - reports/tracked
+      - streetloc/__init__.py
+      - streetloc/config/__init__.py
+      - streetloc/config/conditions.py
+      - streetloc/config/params.py
+      - streetloc/config/variants.py
+      - streetloc/core/__init__.py
+      - streetloc/core/entry.py
+      - streetloc/core/io.py
+      - streetloc/core/logs.py
+      - streetloc/core/protocols.py
+      - streetloc/core/stage_times.py
+      - streetloc/core/variant_files.py
+      - streetloc/evaluation/__init__.py
+      - streetloc/evaluation/metrics.py
+      - streetloc/evaluation/tables.py
+      - streetloc/exact/__init__.py
+      - streetloc/exact/exactmath.py
+      - streetloc/icp/__init__.py
+      - streetloc/icp/query_icp.py
+      - streetloc/icp/registration.py
+      - streetloc/imaging/__init__.py
+      - streetloc/imaging/depth25d.py
+      - streetloc/imaging/dror.py
+      - streetloc/imaging/image_files.py
+      - streetloc/imaging/kinds.py
+      - streetloc/imaging/pca25d.py
+      - streetloc/pipeline/__init__.py
+      - streetloc/pipeline/track_variant.py
+      - streetloc/place/__init__.py
+      - streetloc/place/modes.py
+      - streetloc/place/result_tables.py
       - streetloc/sensor_models/__init__.py
       - streetloc/sensor_models/beams.py
       - streetloc/sensor_models/intensity.py
@@ -455,12 +517,9 @@ stages:
       - streetloc/tracking/drive_tracking.py
       - streetloc/tracking/icp_follow.py
       params:
-      - localize
       - track
-      - train.seed
-      - train.threads
       outs:
-      - reports/robustness/${item}.json:
+      - reports/robustness_tracked/${item}.json:
           cache: false
   robustness_summary:
     cmd: python stages/robustness_summary.py
@@ -468,6 +527,7 @@ stages:
     - stages/robustness_summary.py
     - reports/metrics.json
     - reports/robustness
+    - reports/robustness_tracked
     - streetloc/__init__.py
     - streetloc/config/__init__.py
     - streetloc/config/conditions.py

@@ -4,7 +4,8 @@ Latency of one query against the full map database, every mode side by side
 in one run (CNN features + K-NN, raw pixels + K-NN, Scan Context descriptor +
 ring-key search + column shifts, and the `lidar` mode plus ICP), one torch and
 BLAS thread, p50 and p95 over ``--queries`` queries; then the `lidar` and `scancontext`
-queries again, taking turns query by query (needs ``dvc repro train``):
+queries and the ``lidar_retrieval`` ones again, taking turns query by query (needs
+``dvc repro train train_retrieval``):
 
     python benchmarks/bench_localize.py [--queries 200]
 """
@@ -55,7 +56,8 @@ def main() -> None:
     height = sensors["base_height_m"] + sensors["lidar"]["mount_xyz_base"][2]
     sc_spec = ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"])
     q_scans = [read_pcd(Path(f"data/raw/query/lidar/{int(f):06d}.pcd")) for f in q_rows["frame"]]
-    cnn_lidar = sc_query = None
+    sc_query = None
+    turns: dict = {}  # the LiDAR modes timed again beside Scan Context: their query's parts
     for name, mode in MODES.items():
         times = []
         if mode.kind == "oracle":
@@ -76,12 +78,10 @@ def main() -> None:
                 sc_index.query(scan_context(pts, height, sc_spec))
                 times.append(time.perf_counter() - t0)
         elif mode.kind == "icp" and mode.cloud == "lidar":
-            index, net, model, q_imgs = cnn_lidar
+            index, embed, q_imgs, _, _ = turns[mode.refines]  # the mode it refines, timed above
             for i, pts in enumerate(q_scans):
                 t0 = time.perf_counter()
-                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net,
-                                     sparse_input=True)
-                _, idx = query_index(index, f)
+                _, idx = query_index(index, embed(q_imgs[i:i + 1]))
                 top = int(idx[0, 0]) % len(db)
                 turned = (int(idx[0, 0]) // len(db)) % 2 == 1  # blocks: view, turned view, ...
                 # The map's ICP targets are made once by the localize stage: not timed.
@@ -128,8 +128,8 @@ def main() -> None:
             xy = np.tile(db[["x", "y"]].to_numpy(), (reps, 1))
             pca_dims = 0 if mode.kind == "retrieval" else p.localize.pca_dims  # as localize builds it
             index = build_index(db_feats, p.localize.k, pca_dims)
-            if name == "lidar":
-                cnn_lidar = (index, net, model, q_imgs)
+            if name in ("lidar", "lidar_retrieval"):
+                turns[name] = (index, embed, q_imgs, streets, xy)
             for i in range(len(q_rows)):
                 t0 = time.perf_counter()
                 f = embed(q_imgs[i:i + 1])
@@ -140,30 +140,25 @@ def main() -> None:
         print(f"  {name:<9s} p50 {np.percentile(ms, 50):7.2f} ms   p95 {np.percentile(ms, 95):7.2f} ms")
     print(f"  (lidar_icp: ICP alone p50 {np.percentile(np.array(icp_only) * 1000, 50):.2f} ms)")
     print("  goal: p50 <= 5 ms")
-    if cnn_lidar is not None and sc_query is not None:
-        # The CNN query against Scan Context's, taking turns query by query (drift in the
-        # machine's speed then falls on both alike), three rounds.
-        index, net, model, q_imgs = cnn_lidar
-        streets = np.tile(db["street"].to_numpy(), len(index.data) // len(db))
-        xy = np.tile(db[["x", "y"]].to_numpy(), (len(index.data) // len(db), 1))
-        pair: dict[str, list[float]] = {"lidar": [], "scancontext": []}
+    if turns and sc_query is not None:
+        # The CNN queries against Scan Context's, taking turns query by query (drift in the
+        # machine's speed then falls on all alike), three rounds.
+        pair: dict[str, list[float]] = {name: [] for name in [*turns, "scancontext"]}
         for _ in range(3):
             for i, pts in enumerate(q_scans):
+                for name, (index, embed, q_imgs, streets, xy) in turns.items():
+                    t0 = time.perf_counter()
+                    d, idx = query_index(index, embed(q_imgs[i:i + 1]))
+                    vote_and_position(d, idx, streets, xy, classes)
+                    pair[name].append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
-                f = extract_features(model, q_imgs[i:i + 1], p.localize.feature_layer, network=net,
-                                     sparse_input=True)
-                d, idx = query_index(index, f)
-                vote_and_position(d, idx, streets, xy, classes)
-                t1 = time.perf_counter()
                 sc_query.query(scan_context(pts, height, sc_spec))
-                t2 = time.perf_counter()
-                pair["lidar"].append(t1 - t0)
-                pair["scancontext"].append(t2 - t1)
+                pair["scancontext"].append(time.perf_counter() - t0)
         med = {k: float(np.median(v)) * 1000 for k, v in pair.items()}
-        print(f"  taking turns, {len(pair['lidar'])} queries each: lidar p50 {med['lidar']:.2f} ms, "
-              f"scancontext p50 {med['scancontext']:.2f} ms, lidar / scancontext "
-              f"{med['lidar'] / med['scancontext']:.2f} (goal <= 1)")
-
+        sc = med.pop("scancontext")
+        print(f"  taking turns, {len(pair['scancontext'])} queries each: scancontext p50 {sc:.2f} ms; "
+              + "; ".join(f"{k} p50 {v:.2f} ms, {k} / scancontext {v / sc:.2f}" for k, v in med.items())
+              + " (goal <= 1)")
 
 if __name__ == "__main__":
     main()

@@ -1,7 +1,7 @@
 """Check that the pipeline just run reproduced the committed results bit for bit.
 
 A fresh clone's ``dvc repro`` skips every stage whose outputs are all committed to git
-(``cache: false``: ``track``, ``evaluate``, the ``localize_variant@…`` stages,
+(``cache: false``: ``track``, ``evaluate``, the ``track_variant@…`` stages,
 ``robustness_summary``, ``report``) once its inputs reproduce, so it never runs them. With
 ``--rerun-committed`` those stages are first executed again (``dvc repro --force
 --single-item``, in ``dvc.yaml`` order), so that every stage's outputs are made on this machine.

@@ -10,7 +10,8 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_robustness_summary(params.robustness.variants, Path("reports/metrics.json"),
-                               Path("reports/robustness"), Path("reports/robustness.json"),
+                               Path("reports/robustness"), Path("reports/robustness_tracked"),
+                               Path("reports/robustness.json"),
                                Path("reports/robustness_plots"), Path("reports/robustness_headline.json"))
 
 

@@ -75,14 +75,19 @@ def test_stage_deps_are_the_modules_its_script_imports(stage: str):
     assert script in body["deps"]
 
 
-def test_generated_stages_are_one_pair_per_variant():
+def test_generated_stages_are_three_per_variant():
     """``dvc.yaml``'s per-variant stages expand over ``robustness.variants`` of params.yaml, each
     variant's own outputs and inputs named by the variant."""
     variants = yaml.safe_load((ROOT / "params.yaml").read_text())["robustness"]["variants"]
-    for stage in ("record_variant", "localize_variant"):
+    for stage in ("record_variant", "localize_variant", "track_variant"):
         assert STAGES[stage]["foreach"] == "${robustness.variants}"
         assert stage_body(stage)["cmd"].endswith(" ${item}")
     assert stage_body("record_variant")["outs"][0] == "data/robustness/${item}"
     assert "data/robustness/${item}" in stage_body("localize_variant")["deps"]
-    assert "reports/robustness" in STAGES["robustness_summary"]["deps"]
+    # The tracking reads the single-frame stage's nearest views, never its params or tables.
+    assert stage_body("localize_variant")["outs"][0] == "data/robustness_neighbours/${item}"
+    assert "data/robustness_neighbours/${item}" in stage_body("track_variant")["deps"]
+    assert "track" not in stage_body("localize_variant")["params"]
+    assert stage_body("track_variant")["params"] == ["track"]
+    assert {"reports/robustness", "reports/robustness_tracked"} <= set(STAGES["robustness_summary"]["deps"])
     assert len(variants) == len(set(variants)) > 0

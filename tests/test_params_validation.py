@@ -122,7 +122,7 @@ def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed)
 
 
 STAGES = ["simulate", "images", "train", "localize", "track", "evaluate", "record_variant",
-          "localize_variant", "robustness_summary", "report"]
+          "localize_variant", "track_variant", "robustness_summary", "report"]
 
 
 @pytest.mark.parametrize("stage", STAGES)

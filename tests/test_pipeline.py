@@ -534,13 +534,30 @@ def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Pa
         (clone / "params.yaml").write_text(original)
     assert "localize" in status
     assert not {"simulate", "images", "train"} & set(status), status
-    assert not [s for s in status if s.startswith("record_variant@")], status
+    assert not [s for s in status if s.startswith(("record_variant@", "track_variant@"))], status
     assert {f"localize_variant@{v}" for v in data["robustness"]["variants"]} <= set(status)
+
+
+def test_a_track_experiment_relocalizes_nothing(clone: Path):
+    """With only a track.* param changed, `dvc status` names the track stages and the report
+    (which prints every param), no single-frame localization: every localize_variant@… stays
+    up to date."""
+    _run(["dvc", "repro"], clone)
+    original = (clone / "params.yaml").read_text()
+    data = yaml.safe_load(original)
+    data["track"]["temperature"] = 0.5
+    try:
+        (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+        status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
+    finally:
+        (clone / "params.yaml").write_text(original)
+    variants = data["robustness"]["variants"]
+    assert set(status) == {"track", *(f"track_variant@{v}" for v in variants), "report"}, status
 
 
 def test_a_new_variant_runs_only_its_own_stages(clone: Path):
     """Adding a variant to ``robustness.variants`` leaves every other variant's stages up to
-    date: `dvc status` names the new variant's two stages and the two that merge the sweep."""
+    date: `dvc status` names the new variant's three stages and the two that merge the sweep."""
     _run(["dvc", "repro"], clone)
     original = (clone / "params.yaml").read_text()
     data = yaml.safe_load(original)
@@ -550,8 +567,8 @@ def test_a_new_variant_runs_only_its_own_stages(clone: Path):
         status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
     finally:
         (clone / "params.yaml").write_text(original)
-    assert set(status) == {"record_variant@noise_5cm", "localize_variant@noise_5cm", "robustness_summary",
-                           "report"}, status
+    new = {f"{kind}_variant@noise_5cm" for kind in ("record", "localize", "track")}
+    assert set(status) == new | {"robustness_summary", "report"}, status
 
 
 def test_queued_experiments_both_finish_and_are_listed(clone: Path, tmp_path: Path):
@@ -561,6 +578,10 @@ def test_queued_experiments_both_finish_and_are_listed(clone: Path, tmp_path: Pa
     import time
 
     _run(["dvc", "repro"], clone)
+    # The run committed, as after every pipeline run: a queued experiment starts from the
+    # commit, and finds the committed (cache: false) outputs there.
+    _run(["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost", "add", "-A"], clone)
+    _run(["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost", "commit", "-qm", "smoke run"], clone)
     before = _out_hashes(clone)
     for k in (2, 4):
         _run(["dvc", "exp", "run", "--queue", "-n", f"k{k}", "-S", f"localize.k={k}"], clone)
@@ -573,6 +594,13 @@ def test_queued_experiments_both_finish_and_are_listed(clone: Path, tmp_path: Pa
         assert time.monotonic() < deadline, status
         time.sleep(5)
     assert "Failed" not in status, status + _run(["dvc", "queue", "logs", "k2"], clone).stdout[-3000:]
+    # A change of K re-records nothing and re-tracks nothing: the tracked views are the
+    # track_neighbours nearest whatever K, so every track_variant@… finds its inputs unchanged.
+    for k in (2, 4):
+        log = _run(["dvc", "queue", "logs", f"k{k}"], clone).stdout
+        assert "Running stage 'localize_variant@" in log, log[-3000:]
+        ran = re.findall(r"Running stage '((?:record|track)_variant@[\w.]+)'", log)
+        assert ran == [], ran
     shown = _run(["dvc", "exp", "show", "--json"], clone).stdout
     assert {"k2", "k4"} <= set(re.findall(r'"name": "(k[24])"', shown)), shown[-3000:]
     table = _run(["dvc", "exp", "show", "--md"], clone).stdout

@@ -19,7 +19,7 @@ from streetloc.pipeline.robustness_summary import robustness_headline
 from tests.conftest import ROOT, params_with
 
 
-@pytest.mark.parametrize("stage", ["record_variant", "localize_variant"])
+@pytest.mark.parametrize("stage", ["record_variant", "localize_variant", "track_variant"])
 @pytest.mark.parametrize("args", [[], ["hail"], ["fog", "rain"]])
 def test_a_variant_stage_names_a_bad_variant_and_writes_nothing(tmp_path: Path, stage: str, args: list[str]):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params_with("localize.k", 5)))
@@ -50,14 +50,18 @@ def test_a_variant_recording_round_trips_its_modes_and_names_a_bad_file(tmp_path
 def test_the_sweep_estimate_counts_the_stages_dvc_runs_later(tmp_path: Path):
     times = tmp_path / "times.json"
     variants = ("a", "b", "c")
-    assert later_stages("record_variant", "c", variants) == [("localize_variant", v) for v in variants]
-    assert later_stages("localize_variant", "c", variants) == []
+    assert later_stages("record_variant", "c", variants) == (
+        [("localize_variant", v) for v in variants] + [("track_variant", v) for v in variants])
+    assert later_stages("localize_variant", "c", variants) == [("track_variant", v) for v in variants]
+    assert later_stages("track_variant", "c", variants) == []
     assert record_and_estimate("record_variant", "a", 10.0, variants, times) is None  # no localize time yet
-    assert record_and_estimate("localize_variant", "a", 4.0, variants, times) == pytest.approx(2 * 4)
-    # after record b: record c (unseen: the mean, 15) and the three localizations
-    assert record_and_estimate("record_variant", "b", 20.0, variants, times) == pytest.approx(15 + 3 * 4)
-    assert record_and_estimate("localize_variant", "b", 6.0, variants, times) == pytest.approx(5)
-    assert record_and_estimate("localize_variant", "c", 4.0, variants, times) == 0.0
+    assert record_and_estimate("localize_variant", "a", 4.0, variants, times) is None  # no track time yet
+    assert record_and_estimate("track_variant", "a", 2.0, variants, times) == pytest.approx(2 * 2)
+    # after record b: record c (unseen: the mean, 15), the three localizations and three trackings
+    left = record_and_estimate("record_variant", "b", 20.0, variants, times)
+    assert left == pytest.approx(15 + 3 * 4 + 3 * 2)
+    assert record_and_estimate("localize_variant", "b", 6.0, variants, times) == pytest.approx(5 + 3 * 2)
+    assert record_and_estimate("track_variant", "c", 4.0, variants, times) == 0.0
     assert json.loads(times.read_text())["record_variant"] == {"a": 10.0, "b": 20.0}
 
 
@@ -77,3 +81,29 @@ def test_robustness_headline_is_the_worst_and_mean_over_the_variants():
     assert robustness_headline(data, ("lidar",)) == {
         "lidar": {"worst_street_accuracy": 0.5, "mean_street_accuracy": 0.75},
         "lidar@tracked": {"worst_street_accuracy": 1.0, "mean_street_accuracy": 1.0}}
+
+
+def test_a_variants_nearest_views_are_read_in_order_and_a_bad_listing_is_named(tmp_path: Path):
+    import numpy as np
+
+    from streetloc.core.variant_files import NEIGHBOURS_MODES
+    from streetloc.pipeline.track_variant import read_variant_neighbours
+    from streetloc.place.localizer import write_neighbours
+
+    queries, maps = np.array([3, 4]), np.array([0, 1, 2])
+    with pytest.raises(InputError, match=r"modes.json: missing \(run the localize_variant stage first\)"):
+        read_variant_neighbours(tmp_path, queries, maps)
+    for mode, view in (("scancontext", 2), ("lidar", 1)):
+        write_neighbours(tmp_path / f"{mode}.npz", queries, maps,
+                         (np.full((2, 1), view), np.zeros((2, 1), np.float32)))
+    (tmp_path / NEIGHBOURS_MODES).write_text(json.dumps(["scancontext", "lidar"]))
+    near = read_variant_neighbours(tmp_path, queries, maps)
+    assert list(near) == ["scancontext", "lidar"] and near["lidar"][0].tolist() == [[1], [1]]
+    with pytest.raises(InputError, match="neighbours do not match the map and query drives"):
+        read_variant_neighbours(tmp_path, np.array([3, 5]), maps)
+    (tmp_path / NEIGHBOURS_MODES).write_text("[not json")
+    with pytest.raises(InputError, match="modes.json: not JSON"):
+        read_variant_neighbours(tmp_path, queries, maps)
+    (tmp_path / NEIGHBOURS_MODES).write_text(json.dumps({"lidar": 1}))
+    with pytest.raises(InputError, match="expected a list of mode names"):
+        read_variant_neighbours(tmp_path, queries, maps)

@@ -1,13 +1,13 @@
 """Wall times of the robustness variants' stages, for the sweep's progress line.
 
-DVC runs each variant's ``record_variant`` and ``localize_variant`` stage as a process of its
-own: every ``record_variant@<v>`` first, in ``robustness.variants`` order, then every
-``localize_variant@<v>`` (neither kind depends on another variant, and DVC orders the
-expanded stages so). The times of the stages already run are kept in a scratch file under
-``.dvc/tmp/`` (never a stage output: no timing enters what a stage writes). A stage's
-estimate of the time left is the time of the variant stages after it in that order (the last
-time seen for each, else the mean of the times seen for that kind of stage): an upper bound,
-since a later stage that is up to date is skipped.
+DVC runs each variant's ``record_variant``, ``localize_variant`` and ``track_variant`` stage as
+a process of its own: every ``record_variant@<v>`` first, in ``robustness.variants`` order,
+then every ``localize_variant@<v>``, then every ``track_variant@<v>`` (no kind depends on
+another variant, and DVC orders the expanded stages so). The times of the stages already run
+are kept in a scratch file under ``.dvc/tmp/`` (never a stage output: no timing enters what a
+stage writes). A stage's estimate of the time left is the time of the variant stages after it
+in that order (the last time seen for each, else the mean of the times seen for that kind of
+stage): an upper bound, since a later stage that is up to date is skipped.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 TIMES_FILE = Path(".dvc") / "tmp" / "streetloc_variant_times.json"
-KINDS = ("record_variant", "localize_variant")
+KINDS = ("record_variant", "localize_variant", "track_variant")
 
 
 def _read(path: Path) -> dict[str, dict[str, float]]:

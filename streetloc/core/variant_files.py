@@ -15,7 +15,20 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import pandas as pd
+
 from streetloc.core.io import InputError, atomic_write_text, to_json
+
+# In a variant's nearest-views directory (``data/robustness_neighbours/<variant>/``, written by
+# ``localize_variant``, read by ``track_variant``): the modes it holds, in the order they ran.
+NEIGHBOURS_MODES = "modes.json"
+
+
+def saved_table(path: Path, stage: str) -> pd.DataFrame:
+    """A per-query table another stage wrote (an InputError naming it when missing)."""
+    if not path.is_file():
+        raise InputError(f"{path}: missing (run the {stage} stage first)")
+    return pd.read_csv(path)
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,13 @@
-"""The ``localize_variant@<variant>`` stages: one robustness variant's recording localized in
-every mode against the unchanged clear map, and tracked.
+"""The ``localize_variant@<variant>`` stages: one robustness variant's recording localized one
+frame at a time in every mode against the unchanged clear map.
 
 The map's indexes are the ``localize`` stage's (``data/features``), the models those of the
-``drives`` protocol, the filter the ``track`` stage's on the variant drive's own odometry. A
-mode whose query recording is byte-identical to the clear drive's would answer exactly as it
-did there, so its per-query table is the ``localize`` (or ``track``) stage's one: only the
-modes the variant's modes file names under ``run`` are localized again. The metrics have the keys of
-``metrics.json``, the tracked modes as ``<mode>@tracked``.
+``drives`` protocol. A mode whose query recording is byte-identical to the clear drive's
+would answer exactly as it did there, so its per-query table is the ``localize`` stage's
+one: only the modes the variant's modes file names under ``run`` are localized again. The
+metrics have the keys of ``metrics.json``'s ``drives``. The nearest views of the modes run
+again are written for the ``track_variant@<variant>`` stage, which tracks them: a change of
+``localize.k`` leaves those views, and so the tracked figures, as they were.
 """
 
 from __future__ import annotations
@@ -19,55 +20,44 @@ import pandas as pd
 
 from streetloc.cnn.network import set_deterministic
 from streetloc.config.params import Params
-from streetloc.core.io import InputError, atomic_write_text, to_json
+from streetloc.core.io import InputError, atomic_dir, atomic_write_text, to_json
 from streetloc.core.protocols import DriveFrames
 from streetloc.core.stage_times import log_variant_done
-from streetloc.core.variant_files import VariantRecording
+from streetloc.core.variant_files import NEIGHBOURS_MODES, VariantRecording, saved_table
 from streetloc.evaluation.tables import table_metrics
 from streetloc.icp.query_icp import QueryClouds
 from streetloc.imaging.image_files import read_index
-from streetloc.place.localizer import localize_all
-from streetloc.place.modes import ICP_TARGETS, MODES, TRACKED_MODES
-from streetloc.tracking.bayes_filter import TrackSpec
-from streetloc.tracking.drive_tracking import track_all
-
-
-def _saved_table(path: Path, stage: str) -> pd.DataFrame:
-    if not path.is_file():
-        raise InputError(f"{path}: missing (run the {stage} stage first)")
-    return pd.read_csv(path)
+from streetloc.place.localizer import localize_all, write_neighbours
+from streetloc.place.modes import MODES
 
 
 def run_localize_variant_stage(params: Params, name: str, raw_dir: Path, images_dir: Path, models_dir: Path,
-                               index_dir: Path, queries_dir: Path, tracked_dir: Path, variant_dir: Path,
-                               modes_file: Path, out_json: Path) -> None:
-    """``out_json`` (``reports/robustness/<name>.json``): every mode's metrics on the variant."""
+                               index_dir: Path, queries_dir: Path, variant_dir: Path, modes_file: Path,
+                               neighbours_dir: Path, out_json: Path) -> None:
+    """``out_json`` (``reports/robustness/<name>.json``): every mode's metrics on the variant, one
+    frame at a time; ``neighbours_dir``: the nearest views of the distance modes run again
+    (``<mode>.npz``, as the ``localize`` stage writes them) and their names, in order."""
     start = time.perf_counter()
     set_deterministic(params.train.seed, params.train.threads)
     recording = VariantRecording(variant_dir, modes_file)
     rerun = tuple(recording.read_modes()["run"])
-    clear_raw = raw_dir / "query"
-    for path in [raw_dir / "map" / "sensors.json", clear_raw / "poses.csv", recording.images / "index.csv"]:
+    for path in [raw_dir / "map" / "sensors.json", recording.images / "index.csv"]:
         if not path.is_file():
             raise InputError(f"{path}: missing (run the simulate and record_variant stages first)")
     sensors = json.loads((raw_dir / "map" / "sensors.json").read_text())
     database = DriveFrames(read_index(images_dir, "map"), raw_dir / "map", images_dir / "map")
     query = DriveFrames(pd.read_csv(recording.images / "index.csv"), recording.raw, recording.images)
     near: dict = {}
-    clouds = QueryClouds()  # the variant drive's ICP sources, for single-frame and tracked ICP alike
+    clouds = QueryClouds()  # the variant drive's ICP sources, shared by its ICP modes
     tables = localize_all(database, query, models_dir, "drives", params.localize, sensors, index_dir,
                           reuse_indexes=True, modes=rerun, neighbours=near, clouds=clouds)
-    poses_path = (recording.raw if (recording.raw / "poses.csv").is_file() else clear_raw) / "poses.csv"
-    targets = index_dir / f"drives_{ICP_TARGETS}.npz"
-    tracked = track_all(database, query, pd.read_csv(poses_path), near,
-                        TrackSpec(**params.track.model_dump()), sensors, targets, True, poses_path, clouds)
     for mode in MODES:
         if mode not in tables:
-            tables[mode] = _saved_table(queries_dir / f"drives_{mode}.csv", "localize")
-    for mode in TRACKED_MODES:
-        if mode not in tracked:
-            tracked[mode] = _saved_table(tracked_dir / f"{mode}.csv", "track")
-    metrics = {mode: table_metrics(tables[mode]) for mode in MODES}
-    metrics.update({f"{mode}@tracked": table_metrics(tracked[mode]) for mode in TRACKED_MODES})
-    atomic_write_text(out_json, to_json(metrics))
+            tables[mode] = saved_table(queries_dir / f"drives_{mode}.csv", "localize")
+    with atomic_dir(neighbours_dir) as tmp:
+        for mode, arrays in near.items():
+            write_neighbours(tmp / f"{mode}.npz", query.rows["frame"].to_numpy(),
+                             database.rows["frame"].to_numpy(), arrays)
+        atomic_write_text(tmp / NEIGHBOURS_MODES, to_json(list(near)))
+    atomic_write_text(out_json, to_json({mode: table_metrics(tables[mode]) for mode in MODES}))
     log_variant_done("localize_variant", name, time.perf_counter() - start, params.robustness.variants)

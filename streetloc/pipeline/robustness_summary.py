@@ -15,6 +15,16 @@ from streetloc.evaluation.plots import robustness_figure
 HEADLINE_MODES = ("lidar", "lidar_icp", "lidar_retrieval", "depth25d")
 
 
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected an object of modes")
+    return data
+
+
 def robustness_headline(data: dict, modes: tuple[str, ...] = HEADLINE_MODES) -> dict:
     """Per headline mode, single frame and tracked: the worst and the mean street accuracy over
     the variants of a robustness summary (``{variant: {mode: metrics}}``, ``clear`` left out)."""
@@ -29,17 +39,22 @@ def robustness_headline(data: dict, modes: tuple[str, ...] = HEADLINE_MODES) -> 
 
 
 def run_robustness_summary(variants: tuple[str, ...], metrics_path: Path, variants_dir: Path,
-                           out_json: Path, plots_dir: Path, headline_path: Path | None = None) -> None:
+                           tracked_dir: Path, out_json: Path, plots_dir: Path,
+                           headline_path: Path | None = None) -> None:
     """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``;
     the tracked modes as ``<mode>@tracked``), a CSV per mode for the DVC plots, a PNG, and with
-    ``headline_path`` the worst and mean street accuracy of the headline modes there."""
-    for path in [metrics_path] + [variants_dir / f"{v}.json" for v in variants]:
+    ``headline_path`` the worst and mean street accuracy of the headline modes there. Per
+    variant, the single-frame metrics are ``variants_dir/<v>.json`` (``localize_variant``), the
+    tracked ones ``tracked_dir/<v>.json`` (``track_variant``)."""
+    files = [(variants_dir / f"{v}.json", tracked_dir / f"{v}.json") for v in variants if v != "clear"]
+    for path in [metrics_path] + [f for pair in files for f in pair]:
         if not path.is_file():
             raise InputError(f"{path}: missing (run the robustness stages first)")
     clear = json.loads(metrics_path.read_text())
     data = {"clear": {**clear["drives"],
                       **{f"{m}@tracked": v for m, v in clear.get("drives_tracked", {}).items()}}}
-    data.update({v: json.loads((variants_dir / f"{v}.json").read_text()) for v in variants if v != "clear"})
+    for v, (single, tracked) in zip([v for v in variants if v != "clear"], files):
+        data[v] = {**_read_json(single), **_read_json(tracked)}
     atomic_write_text(out_json, to_json(data))
     if headline_path is not None:
         atomic_write_text(headline_path, to_json(robustness_headline(data)))

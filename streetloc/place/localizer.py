@@ -71,6 +71,7 @@ from streetloc.place.knn import (
     vote_and_position,
 )
 from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode
+from streetloc.place.result_tables import result_table
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.sensor_models.beams import lidar_height_m
 
@@ -197,33 +198,6 @@ def embed_images(embed, drive_dir: Path, rows: pd.DataFrame, kind: str, batch_si
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
-def result_table(queries: pd.DataFrame, classes: np.ndarray, *, pred_street: np.ndarray, pred_xy: np.ndarray,
-                 pred_yaw: np.ndarray, shares: np.ndarray, top_frame: np.ndarray, top_turned: np.ndarray,
-                 top_xy: np.ndarray, neighbour_frames: list[str], neighbour_dists: list[str]) -> pd.DataFrame:
-    """The per-query table every mode writes: per query, the predicted street, position and yaw,
-    each street's vote share (columns of ``classes``), the top-1 map frame (turned round or not)
-    and the K neighbours' frames and feature distances."""
-    q_xy = queries[["x", "y"]].to_numpy()
-    out = pd.DataFrame({
-        "query_frame": queries["frame"].to_numpy(),
-        "true_street": queries["street"].to_numpy(),
-        "pred_street": pred_street,
-        "true_x": q_xy[:, 0], "true_y": q_xy[:, 1],
-        "pred_x": pred_xy[:, 0], "pred_y": pred_xy[:, 1],
-        "error_m": np.linalg.norm(pred_xy - q_xy, axis=1),
-        "pred_yaw": pred_yaw,
-        "yaw_error_deg": np.degrees(np.abs(wrap_angles(pred_yaw - queries["yaw"].to_numpy()))),
-        "top1_frame": top_frame,
-        "top1_turned": top_turned.astype(int),
-        "top1_true_distance_m": np.linalg.norm(top_xy - q_xy, axis=1),
-        "neighbour_frames": neighbour_frames,
-        "neighbour_feature_distances": neighbour_dists,
-    })
-    for c, street in enumerate(classes):
-        out[f"vote_street_{street}"] = shares[:, c]
-    return out
-
-
 def neighbour_views(dist: np.ndarray, idx: np.ndarray, n_frames: int, turned_blocks: list[bool]
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Database rows → the track filter's views (``streetloc.tracking.bayes_filter.MapViews``: map row ``i``,
@@ -281,7 +255,11 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
                          shares=shares, top_frame=db_frame[top], top_turned=turned[top], top_xy=db_xy[top],
                          neighbour_frames=[" ".join(map(str, db_frame[row])) for row in idx],
                          neighbour_dists=[" ".join(f"{d:.4f}" for d in row) for row in dist])
-    near = None if mode.kind == "oracle" else neighbour_views(dist_all, idx_all, len(db), turned_blocks)
+    # The track filter's views: the track_neighbours nearest, whatever the vote's k (the first
+    # columns of a search for more are the same rows), so that tracking does not depend on k.
+    n_near = p.track_neighbours
+    near = (None if mode.kind == "oracle"
+            else neighbour_views(dist_all[:, :n_near], idx_all[:, :n_near], len(db), turned_blocks))
     return table, near
 
 

@@ -32,8 +32,8 @@ from streetloc.icp.query_icp import (
     wrap_angles,
 )
 from streetloc.icp.registration import icp_spec, plausible_registration, yaw_matrix
-from streetloc.place.localizer import result_table
 from streetloc.place.modes import MODES
+from streetloc.place.result_tables import result_table
 from streetloc.sim.odometry import odometry_increment
 from streetloc.tracking.bayes_filter import MapViews, TrackSpec, first_fix_m, forward_increments, track_drive
 from streetloc.tracking.icp_follow import FOLLOWED, HELD, MATCH, FollowResult, FollowSpec, follow_drive
@@ -66,7 +66,7 @@ def query_odometry(query_poses: pd.DataFrame, frames: np.ndarray, path: Path | s
 
 def tracked_table(views: MapViews, queries: pd.DataFrame, odometry: pd.DataFrame,
                   near: tuple[np.ndarray, np.ndarray], spec: TrackSpec) -> pd.DataFrame:
-    """One mode's filtered estimates as a per-query table (``localize.result_table``'s format)."""
+    """One mode's filtered estimates as a per-query table (``streetloc.place.result_tables``'s format)."""
     segments = odometry["segment"].to_numpy()
     res = track_drive(views, segments, forward_increments(odometry), near[0], near[1], spec)
     pred_street = views.view_street(res.view)
