@@ -520,18 +520,25 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, target: st
     _run(["dvc", "status"], clone)
 
 
-def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Path):
-    """`dvc exp run -S localize.k=3` must not re-record, re-image or re-train: with only a
-    localize.* param changed, `dvc status` names no stage before localize."""
+def _status_after_edit(clone: Path, edit) -> tuple[dict, dict]:
+    """`dvc status --json` with the clone's params edited by ``edit`` (a function of the params
+    dict), after a full `dvc repro`; the params are restored. Returns (status, edited params)."""
     _run(["dvc", "repro"], clone)
     original = (clone / "params.yaml").read_text()
     data = yaml.safe_load(original)
-    data["localize"]["k"] = 3
+    edit(data)
     try:
         (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
         status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
     finally:
         (clone / "params.yaml").write_text(original)
+    return status, data
+
+
+def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Path):
+    """`dvc exp run -S localize.k=3` must not re-record, re-image or re-train: with only a
+    localize.* param changed, `dvc status` names no stage before localize."""
+    status, data = _status_after_edit(clone, lambda d: d["localize"].update(k=3))
     assert "localize" in status
     assert not {"simulate", "images", "train"} & set(status), status
     assert not [s for s in status if s.startswith(("record_variant@", "track_variant@"))], status
@@ -542,15 +549,7 @@ def test_a_track_experiment_relocalizes_nothing(clone: Path):
     """With only a track.* param changed, `dvc status` names the track stages and the report
     (which prints every param), no single-frame localization: every localize_variant@… stays
     up to date."""
-    _run(["dvc", "repro"], clone)
-    original = (clone / "params.yaml").read_text()
-    data = yaml.safe_load(original)
-    data["track"]["temperature"] = 0.5
-    try:
-        (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
-        status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
-    finally:
-        (clone / "params.yaml").write_text(original)
+    status, data = _status_after_edit(clone, lambda d: d["track"].update(temperature=0.5))
     variants = data["robustness"]["variants"]
     assert set(status) == {"track", *(f"track_variant@{v}" for v in variants), "report"}, status
 
@@ -558,15 +557,7 @@ def test_a_track_experiment_relocalizes_nothing(clone: Path):
 def test_a_new_variant_runs_only_its_own_stages(clone: Path):
     """Adding a variant to ``robustness.variants`` leaves every other variant's stages up to
     date: `dvc status` names the new variant's three stages and the two that merge the sweep."""
-    _run(["dvc", "repro"], clone)
-    original = (clone / "params.yaml").read_text()
-    data = yaml.safe_load(original)
-    data["robustness"]["variants"] = data["robustness"]["variants"] + ["noise_5cm"]
-    try:
-        (clone / "params.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
-        status = json.loads(_run(["dvc", "status", "--json"], clone).stdout or "{}")
-    finally:
-        (clone / "params.yaml").write_text(original)
+    status, _ = _status_after_edit(clone, lambda d: d["robustness"]["variants"].append("noise_5cm"))
     new = {f"{kind}_variant@noise_5cm" for kind in ("record", "localize", "track")}
     assert set(status) == new | {"robustness_summary", "report"}, status
 
