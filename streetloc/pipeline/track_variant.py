@@ -13,6 +13,7 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from streetloc.config.params import Params
@@ -27,7 +28,8 @@ from streetloc.tracking.bayes_filter import TrackSpec
 from streetloc.tracking.drive_tracking import read_neighbours, track_all
 
 
-def read_variant_neighbours(neighbours_dir: Path, query_frames, map_frames) -> dict:
+def read_variant_neighbours(neighbours_dir: Path, query_frames: np.ndarray, map_frames: np.ndarray
+                            ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The nearest views ``localize_variant`` saved, by mode, in the order it ran them."""
     listing = neighbours_dir / NEIGHBOURS_MODES
     try:
