@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -290,28 +291,50 @@ def test_modes_with_one_database_build_its_index_once(clone: Path, monkeypatch):
         pd.testing.assert_frame_equal(pd.read_csv(io.StringIO(written)), saved)
 
 
-def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
-    """``localize.icp_threads`` and ``track.icp_threads`` change how many registrations run at
-    once, not their results: one thread and three give the tables the stages wrote with two."""
+class _IcpInputs(NamedTuple):
+    params: object
+    database: DriveFrames
+    query: DriveFrames
+    sensors: dict
+    targets: Path
+    tables: dict  # lidar and depth25d, single frame, as localize makes them
+    near: dict  # their saved nearest views
+    poses: pd.DataFrame  # the query drive's
+
+
+def _icp_inputs(clone: Path) -> _IcpInputs:
+    """What the ICP modes of the smoke clone's query drive read, single frame and tracked."""
     from streetloc.config.params import load_params
-    from streetloc.icp.query_icp import refine_with_icp
-    from streetloc.icp.registration import icp_spec
     from streetloc.imaging.image_files import read_index
     from streetloc.place.localizer import localize_all
-    from streetloc.place.modes import ICP_TARGETS, MODES
-    from streetloc.tracking.bayes_filter import TrackSpec
-    from streetloc.tracking.drive_tracking import read_neighbours, track_all
+    from streetloc.place.modes import ICP_TARGETS
+    from streetloc.tracking.drive_tracking import read_neighbours
 
     p = load_params(clone / "params.yaml")
-    assert p.localize.icp_threads == p.track.icp_threads == 2
     images, raw = clone / "data" / "images", clone / "data" / "raw"
     db, queries = read_index(images, "map"), read_index(images, "query")
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
-    targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
     database = DriveFrames(db, raw / "map", images / "map")
     query = DriveFrames(queries, raw / "query", images / "query")
     tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors,
                           modes=("lidar", "depth25d"))
+    near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
+                               db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
+    return _IcpInputs(p, database, query, sensors, clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz",
+                      tables, near, pd.read_csv(raw / "query" / "poses.csv"))
+
+
+def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
+    """``localize.icp_threads`` and ``track.icp_threads`` change how many registrations run at
+    once, not their results: one thread and three give the tables the stages wrote with two."""
+    from streetloc.icp.query_icp import refine_with_icp
+    from streetloc.icp.registration import icp_spec
+    from streetloc.place.modes import MODES
+    from streetloc.tracking.bayes_filter import TrackSpec
+    from streetloc.tracking.drive_tracking import track_all
+
+    p, database, query, sensors, targets, tables, near, poses = _icp_inputs(clone)
+    assert p.localize.icp_threads == p.track.icp_threads == 2
     for name in ("lidar_icp", "depth25d_icp"):
         mode = MODES[name]
         saved = (clone / "reports" / "queries" / f"drives_{name}.csv").read_text()
@@ -320,9 +343,6 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
                                     True,
                                     mode.cloud, sensors, threads)
             assert table.to_csv(index=False, float_format="%.6f") == saved, (name, threads)
-    near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
-                               db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
-    poses = pd.read_csv(raw / "query" / "poses.csv")
     assert poses["segment"].nunique() >= 2  # the threads get segments of their own
     for threads in (1, 3):
         spec = TrackSpec(**{**p.track.model_dump(), "icp_threads": threads})
@@ -334,29 +354,15 @@ def test_icp_tables_do_not_depend_on_the_thread_count(clone: Path):
 
 def test_icp_tables_do_not_depend_on_shared_query_clouds(clone: Path):
     """A query drive's ICP sources made once and shared by every ICP mode, single frame and
-    tracked (as ``localize_variant`` does), whole or within a budget that keeps only some,
-    give the tables the stages wrote."""
-    from streetloc.config.params import load_params
+    tracked (as the variant stages share them, each within its stage), whole or within a
+    budget that keeps only some, give the tables the stages wrote."""
     from streetloc.icp.query_icp import QueryClouds, refine_with_icp
     from streetloc.icp.registration import icp_spec
-    from streetloc.imaging.image_files import read_index
-    from streetloc.place.localizer import localize_all
-    from streetloc.place.modes import ICP_TARGETS, MODES
+    from streetloc.place.modes import MODES
     from streetloc.tracking.bayes_filter import TrackSpec
-    from streetloc.tracking.drive_tracking import read_neighbours, track_all
+    from streetloc.tracking.drive_tracking import track_all
 
-    p = load_params(clone / "params.yaml")
-    images, raw = clone / "data" / "images", clone / "data" / "raw"
-    db, queries = read_index(images, "map"), read_index(images, "query")
-    sensors = json.loads((raw / "map" / "sensors.json").read_text())
-    targets = clone / "data" / "features" / f"drives_{ICP_TARGETS}.npz"
-    database = DriveFrames(db, raw / "map", images / "map")
-    query = DriveFrames(queries, raw / "query", images / "query")
-    tables = localize_all(database, query, clone / "models", "drives", p.localize, sensors,
-                          modes=("lidar", "depth25d"))
-    near = {m: read_neighbours(clone / "data" / "neighbours" / f"drives_{m}.npz", queries["frame"].to_numpy(),
-                               db["frame"].to_numpy()) for m in ("lidar", "depth25d")}
-    poses = pd.read_csv(raw / "query" / "poses.csv")
+    p, database, query, sensors, targets, tables, near, poses = _icp_inputs(clone)
     whole = QueryClouds()
     refine_with_icp(tables["lidar"], database, query, icp_spec("lidar"), targets, True, "lidar", sensors, 1,
                     whole)
@@ -375,7 +381,7 @@ def test_icp_tables_do_not_depend_on_shared_query_clouds(clone: Path):
             written = tracked[name].to_csv(index=False, float_format="%.6f")
             assert written == saved, (name, clouds.budget_bytes)
         assert clouds.kept_bytes <= clouds.budget_bytes
-    assert len(whole) == len(queries) and 0 < len(clouds) < len(queries)
+    assert len(whole) == len(query.rows) and 0 < len(clouds) < len(query.rows)
 
 
 def test_trajectories_share_the_query_timestamps(clone: Path):
