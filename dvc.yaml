@@ -201,13 +201,26 @@ stages:
     - streetloc/place/__init__.py
     - streetloc/place/knn.py
     - streetloc/place/localizer.py
+    - streetloc/place/matches.py
     - streetloc/place/modes.py
     - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
     - streetloc/sensor_models/__init__.py
     - streetloc/sensor_models/beams.py
     params:
-    - localize
+    - localize.feature_layer
+    - localize.candidates
+    - localize.rotate_database
+    - localize.thinned_views
+    - localize.pca_dims
+    - localize.batch_size
+    - localize.index
+    - localize.hnsw_m
+    - localize.hnsw_ef_construction
+    - localize.hnsw_ef_search
+    - localize.low_memory
+    - localize.track_neighbours
+    - localize.icp_threads
     - train.seed
     - train.threads
     - train.split_train_fraction
@@ -215,6 +228,43 @@ stages:
     outs:
     - data/features
     - data/neighbours
+    - data/matches
+  vote:
+    cmd: python stages/vote.py
+    deps:
+    - stages/vote.py
+    - data/matches
+    - streetloc/__init__.py
+    - streetloc/config/__init__.py
+    - streetloc/config/conditions.py
+    - streetloc/config/params.py
+    - streetloc/config/variants.py
+    - streetloc/core/__init__.py
+    - streetloc/core/entry.py
+    - streetloc/core/io.py
+    - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/icp/__init__.py
+    - streetloc/icp/query_icp.py
+    - streetloc/icp/registration.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
+    - streetloc/pipeline/__init__.py
+    - streetloc/pipeline/vote.py
+    - streetloc/place/__init__.py
+    - streetloc/place/matches.py
+    - streetloc/place/modes.py
+    - streetloc/place/result_tables.py
+    - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
+    params:
+    - localize.k
+    outs:
     - reports/queries:
         cache: false
   track:
@@ -259,6 +309,7 @@ stages:
     - streetloc/place/__init__.py
     - streetloc/place/knn.py
     - streetloc/place/localizer.py
+    - streetloc/place/matches.py
     - streetloc/place/modes.py
     - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
@@ -401,7 +452,6 @@ stages:
       - data/raw/map/sensors.json
       - data/images/map/index.csv
       - data/features
-      - reports/queries
       - models/table1
       - models/retrieval
       - streetloc/__init__.py
@@ -422,9 +472,6 @@ stages:
       - streetloc/core/protocols.py
       - streetloc/core/stage_times.py
       - streetloc/core/variant_files.py
-      - streetloc/evaluation/__init__.py
-      - streetloc/evaluation/metrics.py
-      - streetloc/evaluation/tables.py
       - streetloc/exact/__init__.py
       - streetloc/exact/exactmath.py
       - streetloc/exact/exacttorch.py
@@ -442,25 +489,31 @@ stages:
       - streetloc/place/__init__.py
       - streetloc/place/knn.py
       - streetloc/place/localizer.py
+      - streetloc/place/matches.py
       - streetloc/place/modes.py
       - streetloc/place/result_tables.py
       - streetloc/place/scancontext.py
       - streetloc/sensor_models/__init__.py
       - streetloc/sensor_models/beams.py
-      - streetloc/sensor_models/intensity.py
-      - streetloc/sim/__init__.py
-      - streetloc/sim/odometry.py
-      - streetloc/sim/world.py
-      - streetloc/tracking/__init__.py
-      - streetloc/tracking/bayes_filter.py
       params:
-      - localize
+      - localize.feature_layer
+      - localize.candidates
+      - localize.rotate_database
+      - localize.thinned_views
+      - localize.pca_dims
+      - localize.batch_size
+      - localize.index
+      - localize.hnsw_m
+      - localize.hnsw_ef_construction
+      - localize.hnsw_ef_search
+      - localize.low_memory
+      - localize.track_neighbours
+      - localize.icp_threads
       - train.seed
       - train.threads
       outs:
       - data/robustness_neighbours/${item}
-      - reports/robustness/${item}.json:
-          cache: false
+      - data/robustness_matches/${item}
   track_variant:
     foreach: ${robustness.variants}
     do:
@@ -526,7 +579,9 @@ stages:
     deps:
     - stages/robustness_summary.py
     - reports/metrics.json
-    - reports/robustness
+    - reports/queries
+    - data/robustness_matches
+    - reports/robustness_modes
     - reports/robustness_tracked
     - streetloc/__init__.py
     - streetloc/config/__init__.py
@@ -538,18 +593,43 @@ stages:
     - streetloc/core/figures.py
     - streetloc/core/io.py
     - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/core/variant_files.py
     - streetloc/evaluation/__init__.py
+    - streetloc/evaluation/metrics.py
     - streetloc/evaluation/plots.py
+    - streetloc/evaluation/tables.py
+    - streetloc/exact/__init__.py
+    - streetloc/exact/exactmath.py
+    - streetloc/icp/__init__.py
+    - streetloc/icp/query_icp.py
+    - streetloc/icp/registration.py
+    - streetloc/imaging/__init__.py
+    - streetloc/imaging/depth25d.py
+    - streetloc/imaging/dror.py
+    - streetloc/imaging/kinds.py
+    - streetloc/imaging/pca25d.py
     - streetloc/pipeline/__init__.py
     - streetloc/pipeline/robustness_summary.py
+    - streetloc/place/__init__.py
+    - streetloc/place/matches.py
+    - streetloc/place/modes.py
+    - streetloc/place/result_tables.py
     - streetloc/sensor_models/__init__.py
+    - streetloc/sensor_models/beams.py
     - streetloc/sensor_models/intensity.py
     - streetloc/sim/__init__.py
     - streetloc/sim/figures.py
+    - streetloc/sim/odometry.py
     - streetloc/sim/world.py
+    - streetloc/tracking/__init__.py
+    - streetloc/tracking/bayes_filter.py
     params:
+    - localize.k
     - robustness.variants
     outs:
+    - reports/robustness:
+        cache: false
     - reports/robustness_plots:
         cache: false
     - reports/robustness.json:

@@ -166,7 +166,8 @@ retrieval:                    # place descriptor trained for retrieval on the ma
 
 localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
-  k: 1
+  k: 1                        # the K-NN vote's K (eq. 8; the vote stages alone read it)
+  candidates: 10              # nearest views the search keeps per query: any k up to it re-searches nothing
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
   thinned_views: true         # lidar database also holds the fog-thinned map views
   pca_dims: 128               # features projected on their leading principal components (0: off)

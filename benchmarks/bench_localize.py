@@ -30,8 +30,9 @@ from streetloc.config.params import load_params
 from streetloc.core.io import read_pcd
 from streetloc.icp.registration import icp_relative_pose, icp_target, yaw_matrix
 from streetloc.imaging.image_files import load_images, read_index
-from streetloc.place.knn import build_index, query_index, vote_and_position
+from streetloc.place.knn import build_index, query_index
 from streetloc.place.localizer import database_blocks, is_sparse_kind, mode_model_path
+from streetloc.place.matches import vote_and_position
 from streetloc.place.modes import MODES, PIXELS_SIZE
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 

@@ -1,4 +1,4 @@
-"""Stage ``localize``: CNN features + K-NN for every mode and protocol."""
+"""Stage ``localize``: CNN features, the K-NN search and ICP for every mode and protocol."""
 
 from pathlib import Path
 
@@ -10,7 +10,7 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_localize_stage(params.localize, params.train, Path("data/raw"), Path("data/images"),
-                           Path("models"), Path("reports/queries"), Path("data/features"),
+                           Path("models"), Path("data/matches"), Path("data/features"),
                            Path("data/neighbours"))
 
 

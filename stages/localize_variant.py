@@ -1,5 +1,6 @@
-"""Stage ``localize_variant@<variant>``: one variant's recording localized one frame at a time in
-every mode against the clear map, its metrics, and the nearest views its tracking reads."""
+"""Stage ``localize_variant@<variant>``: one variant's recording matched one frame at a time in
+every mode against the clear map (the matches ``robustness_summary`` votes over), and the nearest
+views its tracking reads."""
 
 import sys
 from pathlib import Path
@@ -13,11 +14,10 @@ def main() -> None:
     name = stage_variant(params, sys.argv[1:])
     with exit_on_input_error():
         run_localize_variant_stage(params, name, Path("data/raw"), Path("data/images"), Path("models"),
-                                   Path("data/features"), Path("reports/queries"),
-                                   Path("data/robustness") / name,
+                                   Path("data/features"), Path("data/robustness") / name,
                                    Path("reports/robustness_modes") / f"{name}.json",
                                    Path("data/robustness_neighbours") / name,
-                                   Path("reports/robustness") / f"{name}.json")
+                                   Path("data/robustness_matches") / name)
 
 
 if __name__ == "__main__":

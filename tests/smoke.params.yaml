@@ -167,7 +167,8 @@ train:                        # the Table I CNN (paper II-K)
 
 localize:                     # CNN features + K-NN (paper II-D)
   feature_layer: pool2        # pool2 (6272-d) | fc
-  k: 1
+  k: 1                        # the K-NN vote's K (eq. 8; the vote stages alone read it)
+  candidates: 10              # nearest views the search keeps per query: any k up to it re-searches nothing
   rotate_database: true       # database also holds each map view turned round (streets driven both ways)
   thinned_views: true         # lidar database also holds the fog-thinned map views
   pca_dims: 128               # features projected on their leading principal components (0: off)
@@ -178,6 +179,7 @@ localize:                     # CNN features + K-NN (paper II-D)
   hnsw_ef_search: 64
   low_memory: false           # true: freed memory back to the system at once (peak RSS; docs/scale_and_memory.md)
   track_neighbours: 100       # nearest views kept per query for the track stage
+  icp_threads: 2              # threads registering the ICP modes' queries at once (same tables whatever it is)
 
 track:                        # Bayes filter over the map's views along each drive (streetloc/tracking/bayes_filter.py)
   motion_sigma_m: 0.25        # along-street spread per update

@@ -127,3 +127,59 @@ def test_a_missing_drive_file_is_named_by_the_exporter(tmp_path: Path, drive: Pa
                            str(tmp_path / "seq")], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 2 and str(drive / "sensors.json") in proc.stderr
     assert not (tmp_path / "seq").exists()
+
+
+def _bad_segments(seq: Path) -> Path:
+    path = seq / "segments.txt"
+    path.write_text("0\n0\n")  # three scans
+    return path
+
+
+def test_a_segments_file_of_another_length_is_named(drive: Path, tmp_path: Path):
+    test_a_malformed_sequence_is_named_and_nothing_is_written(drive, tmp_path, _bad_segments)
+
+
+def _scene(rng: np.random.Generator) -> np.ndarray:
+    """Points on a ground plane, two facades and boxes at scattered places: a scene that
+    constrains every planar motion (a bare street between facades would not)."""
+    ground = np.column_stack([rng.uniform(-40, 40, 6000), rng.uniform(-40, 40, 6000), np.full(6000, -0.4)])
+    walls = [np.column_stack([rng.uniform(-40, 40, 3000), np.full(3000, side), rng.uniform(-0.4, 8, 3000)])
+             for side in (-8.0, 8.0)]
+    boxes = []
+    for cx, cy in rng.uniform(-30, 30, (12, 2)):
+        face = rng.integers(0, 2, 400)
+        u, h = rng.uniform(-1, 1, 400), rng.uniform(-0.4, 2.5, 400)
+        boxes.append(np.column_stack([cx + np.where(face, u, 1.0), cy + np.where(face, 1.0, u), h]))
+    return np.concatenate([ground, *walls, *boxes])
+
+
+def test_lidar_odometry_follows_a_known_motion_and_restarts_per_segment():
+    """KISS-ICP on scans of a made scene seen from a sensor that drives 0.5 m and turns 1° per
+    frame: the poses come back within centimetres; a new segment starts again at the identity;
+    the base's planar odometry is the LiDAR's less its mount."""
+    from scipy.spatial.transform import Rotation
+
+    from streetloc.datasets.lidar_odometry import kiss_icp_odometry, planar_odometry
+
+    scene = _scene(np.random.default_rng(3))
+    truth, scans = [], []
+    for i in range(12):
+        yaw, pose = np.radians(i), np.eye(4)
+        pose[:3, :3] = Rotation.from_euler("z", yaw).as_matrix()
+        pose[:2, 3] = [0.5 * i * np.cos(yaw / 2), 0.5 * i * np.sin(yaw / 2)]
+        local = (scene - pose[:3, 3]) @ pose[:3, :3]
+        scans.append(local[np.linalg.norm(local, axis=1) < 30.0])
+        truth.append(pose)
+    segments = np.array([0] * 8 + [1] * 4)
+    poses = kiss_icp_odometry(scans, segments, max_range_m=30.0, voxel_size_m=0.5)
+    truth = np.array(truth)
+    expected = np.concatenate([truth[:8], np.linalg.inv(truth[8]) @ truth[8:]])
+    np.testing.assert_allclose(poses[:, :3, 3], expected[:, :3, 3], atol=0.05)
+    np.testing.assert_array_equal(poses[8], np.eye(4))
+    mount = np.eye(4)
+    mount[:3, 3] = [0.2, 0.0, 0.4]
+    planar = planar_odometry(poses, mount)
+    np.testing.assert_allclose(planar[:8, 2], np.radians(np.arange(8)), atol=0.005)
+    # The base 0.2 m behind the LiDAR: as the robot turns, the two trace different paths.
+    base = mount @ expected @ np.linalg.inv(mount)
+    np.testing.assert_allclose(planar[:, :2], base[:, :2, 3], atol=0.05)

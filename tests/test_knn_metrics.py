@@ -10,7 +10,8 @@ from streetloc.evaluation.metrics import (
     paper_mse,
     recall_at_1,
 )
-from streetloc.place.knn import knn_search, vote_and_position
+from streetloc.place.knn import knn_search
+from streetloc.place.matches import vote_and_position
 
 
 def test_knn_vote_and_weighted_position():

@@ -121,7 +121,7 @@ def test_bad_param_is_one_line_naming_key_value_and_allowed(key, value, allowed)
         assert f"got {value!r}" in msg
 
 
-STAGES = ["simulate", "images", "train", "localize", "track", "evaluate", "record_variant",
+STAGES = ["simulate", "images", "train", "localize", "vote", "track", "evaluate", "record_variant",
           "localize_variant", "track_variant", "robustness_summary", "report"]
 
 

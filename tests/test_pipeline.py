@@ -481,31 +481,46 @@ def _stage_pids(parent: int) -> list[int]:
 
 @pytest.mark.parametrize("target,victim,delay_s", [("images", "stage", 0.0), ("images", "stage", 1.5),
                                                    ("images", "dvc", 0.5),
-                                                   ("record_variant@fog_mor30", "stage", 1.0)])
+                                                   ("record_variant@fog_mor30", "stage", 1.0),
+                                                   ("localize_variant@fog_mor30", "exp", 0.5)])
 def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, target: str, victim: str,
                                                          delay_s: float):
-    """SIGKILL the images stage or a variant's recording (or dvc itself) mid-run: the stage's
-    outputs are either the previous complete ones or absent, never partial; the next
-    `dvc repro` completes and reproduces the same outputs bit for bit."""
+    """SIGKILL the images stage or a variant's stage (or dvc itself, or a `dvc exp run`) mid-run:
+    the stage's outputs are either the previous complete ones or absent, never partial; the
+    next `dvc repro` (or `dvc exp run`) completes and reproduces the same outputs bit for bit."""
+    import contextlib
     import signal
     import time
+
+    import psutil
 
     _run(["dvc", "repro"], clone)  # everything up to date with the clone's params first
     before = _out_hashes(clone)
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
            "DVC_NO_ANALYTICS": "1"}
     variant = target.partition("@")[2]
-    written = clone / "data" / ("robustness" if variant else "")
-    cmd = ["dvc", "repro", "--force", *(["-s"] if variant else []), target]
+    written = clone / "data" / {"record_variant": "robustness", "localize_variant": "robustness_matches",
+                                "images": ""}[target.partition("@")[0]]
+    run = ["dvc", "exp", "run"] if victim == "exp" else ["dvc", "repro"]
+    cmd = [*run, "--force", *(["-s"] if variant else []), target]
     proc = subprocess.Popen(cmd, cwd=clone, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.monotonic() + 120
-    while not any(".tmp-" in p.name for p in written.iterdir()):  # the stage is writing
+
+    def started() -> bool:
+        """The stage is writing (a localization writes only at its end: it is running)."""
+        if target.startswith("localize_variant@"):
+            with contextlib.suppress(psutil.Error):  # a process gone meanwhile
+                return any("stages/localize_variant.py" in " ".join(psutil.Process(pid).cmdline())
+                           for pid in _stage_pids(proc.pid))
+            return False
+        return written.is_dir() and any(".tmp-" in p.name for p in written.iterdir())
+    while not started():
         assert proc.poll() is None and time.monotonic() < deadline, "the stage never started writing"
         time.sleep(0.05)
     time.sleep(delay_s)
     assert proc.poll() is None, "the stage ended before it could be killed"
-    if victim == "dvc":
+    if victim in ("dvc", "exp"):
         os.killpg(proc.pid, signal.SIGKILL)
     else:
         for pid in _stage_pids(proc.pid):
@@ -513,13 +528,15 @@ def test_sigkilled_stage_leaves_complete_outputs_or_none(clone: Path, target: st
     proc.wait(timeout=60)
     assert proc.returncode != 0
     images = clone / "data" / "images"
-    if variant and (written / variant).exists():  # the previous recording, complete
+    if target.startswith("record_variant@") and (written / variant).exists():  # the previous recording
         assert pd.read_csv(written / variant / "images" / "query" / "index.csv").shape[0] > 0
+    elif target.startswith("localize_variant@") and (written / variant).exists():  # the previous matches
+        assert json.loads((written / variant / "modes.json").read_text())
     elif not variant and images.exists():  # the previous outputs, complete
         for drive in ("map", "query"):
             index = pd.read_csv(images / drive / "index.csv")
             assert len(list((images / drive / "lidar25d").iterdir())) == len(index)
-    _run(["dvc", "repro"], clone)
+    _run(run, clone)
     assert _out_hashes(clone) == before
     leftovers = [p.name for p in written.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
     assert leftovers == []
@@ -542,13 +559,15 @@ def _status_after_edit(clone: Path, edit) -> tuple[dict, dict]:
 
 
 def test_a_localize_experiment_reruns_nothing_upstream(clone: Path, tmp_path: Path):
-    """`dvc exp run -S localize.k=3` must not re-record, re-image or re-train: with only a
-    localize.* param changed, `dvc status` names no stage before localize."""
-    status, data = _status_after_edit(clone, lambda d: d["localize"].update(k=3))
-    assert "localize" in status
-    assert not {"simulate", "images", "train"} & set(status), status
-    assert not [s for s in status if s.startswith(("record_variant@", "track_variant@"))], status
-    assert {f"localize_variant@{v}" for v in data["robustness"]["variants"]} <= set(status)
+    """`dvc exp run -S localize.k=3` must not re-record, re-image, re-train, re-search or
+    re-register: with only ``localize.k`` changed, `dvc status` names the two stages that vote
+    and the report (which prints every param). Any other localize.* param re-runs the search,
+    on the clear drive and on every variant, and nothing before it."""
+    status, _ = _status_after_edit(clone, lambda d: d["localize"].update(k=3))
+    assert set(status) == {"vote", "robustness_summary", "report"}, status
+    status, data = _status_after_edit(clone, lambda d: d["localize"].update(pca_dims=64))
+    variants = data["robustness"]["variants"]
+    assert set(status) == {"localize", *(f"localize_variant@{v}" for v in variants), "report"}, status
 
 
 def test_a_track_experiment_relocalizes_nothing(clone: Path):
@@ -562,7 +581,8 @@ def test_a_track_experiment_relocalizes_nothing(clone: Path):
 
 def test_a_new_variant_runs_only_its_own_stages(clone: Path):
     """Adding a variant to ``robustness.variants`` leaves every other variant's stages up to
-    date: `dvc status` names the new variant's three stages and the two that merge the sweep."""
+    date: `dvc status` names the new variant's three stages and the two that vote and merge the
+    sweep."""
     status, _ = _status_after_edit(clone, lambda d: d["robustness"]["variants"].append("noise_5cm"))
     new = {f"{kind}_variant@noise_5cm" for kind in ("record", "localize", "track")}
     assert set(status) == new | {"robustness_summary", "report"}, status
@@ -591,12 +611,13 @@ def test_queued_experiments_both_finish_and_are_listed(clone: Path, tmp_path: Pa
         assert time.monotonic() < deadline, status
         time.sleep(5)
     assert "Failed" not in status, status + _run(["dvc", "queue", "logs", "k2"], clone).stdout[-3000:]
-    # A change of K re-records nothing and re-tracks nothing: the tracked views are the
-    # track_neighbours nearest whatever K, so every track_variant@… finds its inputs unchanged.
+    # A change of K re-records, re-searches and re-tracks nothing: the search keeps
+    # localize.candidates views whatever K, and the tracked views are the track_neighbours
+    # nearest, so only the vote and what reads its tables run.
     for k in (2, 4):
         log = _run(["dvc", "queue", "logs", f"k{k}"], clone).stdout
-        assert "Running stage 'localize_variant@" in log, log[-3000:]
-        ran = re.findall(r"Running stage '((?:record|track)_variant@[\w.]+)'", log)
+        assert "Running stage 'vote'" in log and "Running stage 'robustness_summary'" in log, log[-3000:]
+        ran = re.findall(r"Running stage '((?:localize|\w+_variant@[\w.]+))'", log)
         assert ran == [], ran
     shown = _run(["dvc", "exp", "show", "--json"], clone).stdout
     assert {"k2", "k4"} <= set(re.findall(r'"name": "(k[24])"', shown)), shown[-3000:]
@@ -701,6 +722,38 @@ def test_a_drive_exported_as_kitti_and_read_back_localizes_as_the_pipeline_did(c
         assert {"pred_x", "pred_y"} <= set(estimates)
         columns = ["query_frame", *estimates]
         pd.testing.assert_frame_equal(ours[columns], pipeline[columns])
+
+
+def test_a_kitti_sequence_with_lidar_odometry_is_tracked(clone: Path, tmp_path: Path):
+    """A KITTI sequence has no wheel odometry: imported with ``--odometry kiss-icp`` it gets the
+    LiDAR odometry of its own scans (never its ground-truth poses differenced), per continuous
+    segment (``segments.txt``), and is tracked. The odometry's path per segment is within 5 %
+    of the true one; with the streets put back (the KITTI layout holds none) the tracked
+    figures are those of the wheel odometry's tracking within a few hundredths."""
+    query = clone / "data" / "raw" / "query"
+    seq, drive = tmp_path / "seq", tmp_path / "drive"
+    for module, args in (("export_kitti", [str(query), str(seq)]),
+                         ("import_kitti", [str(seq), str(drive), "--sensors", str(query / "sensors.json"),
+                                           "--odometry", "kiss-icp"])):
+        proc = subprocess.run([sys.executable, "-m", f"streetloc.datasets.{module}", *args], cwd=clone,
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+    truth, ours = pd.read_csv(query / "poses.csv"), pd.read_csv(drive / "poses.csv")
+    np.testing.assert_array_equal(ours["segment"].to_numpy(), truth["segment"].to_numpy())
+    for _, rows in ours.groupby("segment"):
+        path = np.linalg.norm(np.diff(rows[["odom_x", "odom_y"]].to_numpy(), axis=0), axis=1).sum()
+        true = np.linalg.norm(np.diff(truth.loc[rows.index, ["x", "y"]].to_numpy(), axis=0), axis=1).sum()
+        assert abs(path - true) < 0.05 * true, (path, true)
+    ours["street"] = truth["street"]
+    ours.to_csv(drive / "poses.csv", index=False, float_format="%.6f")
+    proc = _localize_recorded(clone, drive, tmp_path / "out", "lidar,lidar_icp")
+    assert proc.returncode == 0, proc.stderr
+    tracked = json.loads((tmp_path / "out" / "metrics.json").read_text())["drives_tracked"]
+    wheel = json.loads((clone / "reports" / "metrics.json").read_text())["drives_tracked"]
+    for mode in ("lidar", "lidar_icp"):
+        assert len(pd.read_csv(tmp_path / "out" / "tracked" / f"{mode}.csv")) == len(truth)
+        assert tracked[mode]["street_accuracy"] >= wheel[mode]["street_accuracy"] - 0.06, mode
+        assert tracked[mode]["med_m"] <= wheel[mode]["med_m"] + 0.5, (mode, tracked[mode], wheel[mode])
 
 
 def _qemu_10() -> bool:

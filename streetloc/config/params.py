@@ -288,10 +288,15 @@ class RetrievalParams(_Section):
 
 
 class LocalizeParams(_Section):
-    """The ``localize`` stage: CNN features + K-NN (paper II-D, eq. 8)."""
+    """CNN features + K-NN (paper II-D, eq. 8): the ``localize`` stages embed, search and register
+    (every key but ``k``), the ``vote`` stages vote (``k``)."""
 
     feature_layer: Literal["pool2", "fc"] = "pool2"
+    # The K of the K-NN vote (eq. 8), read by the ``vote`` stages alone ...
     k: int = Field(1, ge=1, le=100)
+    # ... from the nearest database views the search keeps per query: a change of k up to this
+    # many searches, embeds and registers nothing again (docs/experiments.md).
+    candidates: int = Field(10, ge=1, le=100)
     rotate_database: bool = True
     # The `lidar` database also holds each map view thinned as fog thins it
     # (images.thinned_mor_m), so that a query in fog finds its place.
@@ -411,6 +416,9 @@ class Params(_Section):
         if block < 2.0:
             raise ParamsError(f"world.size_m: got {w.size_m}, too small for {n_x} × {w.streets - n_x} "
                               f"streets: blocks of {block:.1f} m between the sidewalks, at least 2 m allowed")
+        if self.localize.k > self.localize.candidates:
+            raise ParamsError(f"localize.k: got {self.localize.k}, at most localize.candidates "
+                              f"({self.localize.candidates}), the nearest views the search keeps")
         if self.localize.thinned_views and self.images.thinned_mor_m <= 0:
             raise ParamsError("localize.thinned_views: got true, needs the thinned images: "
                               f"images.thinned_mor_m > 0 (got {self.images.thinned_mor_m})")

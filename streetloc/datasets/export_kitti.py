@@ -3,8 +3,8 @@
     python -m streetloc.datasets.export_kitti data/raw/query OUT_DIR
 
 ``OUT_DIR`` gets ``velodyne/``, ``image_2/`` (the RGB frames), ``calib.txt``, ``poses.txt``,
-``times.txt`` and ``origin.txt`` (:mod:`streetloc.datasets.kitti`), written as a whole or not
-at all, so that KISS-ICP, evo (``evo_traj kitti OUT_DIR/poses.txt``) and other
+``times.txt``, ``origin.txt`` and ``segments.txt`` (:mod:`streetloc.datasets.kitti`), written
+as a whole or not at all, so that KISS-ICP, evo (``evo_traj kitti OUT_DIR/poses.txt``) and other
 place-recognition code read our drives. A missing or corrupt input: one line naming the
 file, exit code 2, nothing written.
 """
@@ -71,6 +71,8 @@ def export_kitti(drive_dir: Path, out_dir: Path) -> int:
         atomic_write_text(tmp / "poses.txt", poses_text(relative))
         atomic_write_text(tmp / "origin.txt", poses_text(origin[None]))
         atomic_write_text(tmp / "times.txt", "".join(f"{t:.6f}\n" for t in poses["time_s"].to_numpy(float)))
+        if "segment" in poses.columns:
+            atomic_write_text(tmp / "segments.txt", "".join(f"{int(s)}\n" for s in poses["segment"]))
     return len(poses)
 
 

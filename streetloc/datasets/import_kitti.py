@@ -1,11 +1,14 @@
 """Read a KITTI odometry sequence as a recorded drive (the layout ``simulate`` writes).
 
-    python -m streetloc.datasets.import_kitti SEQUENCE_DIR OUT_DIR --sensors data/raw/map/sensors.json
+    python -m streetloc.datasets.import_kitti SEQUENCE_DIR OUT_DIR --sensors data/raw/map/sensors.json \
+        [--odometry kiss-icp]
 
 ``OUT_DIR`` gets ``lidar/<frame:06d>.pcd`` (x y z intensity, the reflectance × 255),
 ``rgb/<frame:06d>.png`` where the sequence has ``image_2/``, ``poses.csv`` (``frame``,
 ``time_s`` and, where the sequence has poses, the robot base's pose ``x y z roll pitch yaw
-qx qy qz qw``: the LiDAR's pose less its mount in ``--sensors``) and ``sensors.json``; then
+qx qy qz qw``: the LiDAR's pose less its mount in ``--sensors``; with ``--odometry kiss-icp`` the
+LiDAR odometry ``odom_x odom_y odom_yaw`` of :mod:`streetloc.datasets.lidar_odometry` and each
+frame's ``segment``, so that the drive can be tracked) and ``sensors.json``; then
 ``python -m streetloc.datasets.recorded OUT_DIR --out …`` localizes it against the pipeline's
 map. The poses are put in ``origin.txt``'s frame where the sequence has one (our exported
 drives), else in its first camera's. A missing, malformed or disagreeing file: one line
@@ -25,6 +28,9 @@ from tqdm import tqdm
 
 from streetloc.core.io import InputError, atomic_dir, atomic_write_text, write_pcd
 from streetloc.datasets.kitti import base_to_lidar, convert_or_exit, read_kitti_sequence, read_velodyne_bin
+from streetloc.datasets.lidar_odometry import kiss_icp_odometry, planar_odometry
+
+ODOMETRY_SOURCES = ("none", "kiss-icp")
 
 
 def base_pose_rows(t_world_base: np.ndarray) -> pd.DataFrame:
@@ -41,9 +47,13 @@ def base_pose_rows(t_world_base: np.ndarray) -> pd.DataFrame:
                          "qz": q[:, 2], "qw": q[:, 3]})
 
 
-def import_kitti(sequence_dir: Path, out_dir: Path, sensors_path: Path) -> int:
+def import_kitti(sequence_dir: Path, out_dir: Path, sensors_path: Path, odometry: str = "none",
+                 voxel_size_m: float = 1.0) -> int:
     """The sequence as a recorded drive in ``out_dir`` (replaced atomically as a whole); the
-    number of frames."""
+    number of frames. ``odometry``: ``kiss-icp`` adds the LiDAR odometry of its scans (at that
+    voxel size) for the tracking, ``none`` leaves the drive without odometry."""
+    if odometry not in ODOMETRY_SOURCES:
+        raise ValueError(f"odometry: got {odometry!r}, allowed: {', '.join(ODOMETRY_SOURCES)}")
     seq = read_kitti_sequence(sequence_dir)
     sensors_path = Path(sensors_path)
     if not sensors_path.is_file():
@@ -58,6 +68,15 @@ def import_kitti(sequence_dir: Path, out_dir: Path, sensors_path: Path) -> int:
     rows = pd.DataFrame({"frame": np.arange(len(seq.scans)), "time_s": seq.times})
     if seq.camera_poses is not None:
         rows = pd.concat([rows, base_pose_rows(seq.lidar_poses() @ np.linalg.inv(t_base_velo))], axis=1)
+    if odometry == "kiss-icp":
+        segments = seq.segments if seq.segments is not None else np.zeros(len(scans), np.int64)
+        lidar = sensors.get("lidar", {})
+        t_seg_lidar = kiss_icp_odometry([points for points, _ in scans], segments,
+                                        float(lidar.get("max_range_m", 100.0)),
+                                        float(lidar.get("min_range_m", 0.0)), voxel_size_m)
+        odom = planar_odometry(t_seg_lidar, t_base_velo)
+        rows["segment"] = segments
+        rows["odom_x"], rows["odom_y"], rows["odom_yaw"] = odom[:, 0], odom[:, 1], odom[:, 2]
     with atomic_dir(out_dir) as tmp:
         (tmp / "lidar").mkdir()
         for i, (points, reflectance) in enumerate(scans):
@@ -78,8 +97,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("out", type=Path, help="the recorded drive directory to write")
     ap.add_argument("--sensors", type=Path, default=Path("data/raw/map/sensors.json"),
                     help="the sensor description (mounts; default: the pipeline map's)")
+    ap.add_argument("--odometry", choices=ODOMETRY_SOURCES, default="none",
+                    help="LiDAR odometry for the tracking (default: none, nothing tracked)")
+    ap.add_argument("--voxel-size", type=float, default=1.0,
+                    help="KISS-ICP's voxel size in m (default 1.0: the best measured on our streets)")
     args = ap.parse_args(argv)
-    convert_or_exit(lambda seq, out: import_kitti(seq, out, args.sensors), args.sequence, out=args.out)
+    if not args.voxel_size > 0:
+        ap.error(f"--voxel-size: got {args.voxel_size}, expected a positive number of metres")
+    convert_or_exit(lambda seq, out: import_kitti(seq, out, args.sensors, args.odometry, args.voxel_size),
+                    args.sequence, out=args.out)
 
 
 if __name__ == "__main__":

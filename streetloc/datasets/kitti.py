@@ -18,7 +18,9 @@ Our drives (``data/raw/<drive>/``: ``poses.csv`` the robot base's pose in the ci
 intrinsics (no stereo baseline), ``Tr`` from the LiDAR's and the camera's mounts on the base.
 KITTI's poses start at the identity, so the city-frame pose of the first camera is written
 beside them in ``origin.txt`` (12 numbers, not part of KITTI and ignored by its tools): a map
-and a query drive exported apart can then be put back in one frame.
+and a query drive exported apart can then be put back in one frame. A drive recorded in
+several continuous segments (one per street) writes each frame's segment in
+``segments.txt`` (one integer a line, not part of KITTI either): odometry restarts there.
 
 The file formats are simple enough that no library adds anything: the readers here check
 every file against the others (one error naming the file) as the pipeline's inputs are.
@@ -179,6 +181,7 @@ class KittiSequence:
     calib: dict[str, np.ndarray]
     origin: np.ndarray | None   # (4, 4) the first camera's pose in a frame of the recorder's (origin.txt)
     images: list[Path] | None   # image_2/<frame>.png where recorded
+    segments: np.ndarray | None = None  # (n,) the continuous recording of each frame (segments.txt)
 
     def lidar_poses(self) -> np.ndarray:
         """(n, 4, 4) the LiDAR's pose per frame, in the origin's frame where the sequence has
@@ -238,7 +241,23 @@ def read_kitti_sequence(root: Path) -> KittiSequence:
         missing = [p for p in images if not p.is_file()]
         if missing:
             raise InputError(f"{missing[0]}: missing (image_2 holds one image per scan)")
-    return KittiSequence(root, times, scans, poses, calib, origin, images)
+    return KittiSequence(root, times, scans, poses, calib, origin, images, read_segments(root, len(scans)))
+
+
+def read_segments(root: Path, n_scans: int) -> np.ndarray | None:
+    """``segments.txt`` (one non-decreasing integer a line, one line per scan), or None."""
+    path = Path(root) / "segments.txt"
+    if not path.is_file():
+        return None
+    try:
+        segments = np.array([int(v) for v in path.read_text().split()], dtype=np.int64)
+    except ValueError:
+        raise InputError(f"{path}: not integers (a continuous recording's number per scan)") from None
+    if len(segments) != n_scans:
+        raise InputError(f"{path}: {len(segments)} segments for {n_scans} scans")
+    if (np.diff(segments) < 0).any():
+        raise InputError(f"{path}: segments must not decrease")
+    return segments
 
 
 def convert_or_exit(convert: Callable[..., int], *args, out: Path) -> None:

@@ -189,46 +189,70 @@ def contiguous_blocks(n: int, parts: int) -> list[range]:
     return [range(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
-def refine_with_icp(table: pd.DataFrame, database: DriveFrames, query: DriveFrames, spec: IcpSpec,
-                    targets_file: Path | None = None, reuse: bool = False, cloud: str = "lidar",
-                    sensors: dict | None = None, threads: int = 1, clouds: QueryClouds | None = None
-                    ) -> pd.DataFrame:
-    """A mode's estimates refined by point-to-plane ICP of the query's ``cloud`` (its LiDAR
-    scan, or its camera's depth cloud: :func:`query_cloud`) against the top-1 map scan,
-    initialised from the match (turned round by 180° when the match was a turned view)
-    (the map's targets saved to or read from ``targets_file``: :func:`map_icp_targets`).
-    A registration that fails :func:`streetloc.icp.registration.plausible_registration` (or a cloud with
-    nothing to register) keeps the mode's own estimate (``icp_accepted`` 0). The queries are
-    registered ``threads`` blocks at a time (the same table whatever ``threads``); ``clouds``:
-    the query drive's sources shared with other ICP modes (:class:`QueryClouds`)."""
-    db, db_raw, queries, q_raw = database.rows, database.raw, query.rows, query.raw
-    out = table.copy()
-    targets = map_icp_targets(db, db_raw, table["top1_frame"].to_numpy(), spec, targets_file, reuse)
-    rows = list(zip(table["query_frame"], table["top1_frame"], table["top1_turned"],
-                    table[["pred_x", "pred_y", "pred_yaw"]].to_numpy()))
+def register_at_matches(query_frames: np.ndarray, top_frames: np.ndarray, top_turned: np.ndarray,
+                        database: DriveFrames, query: DriveFrames, spec: IcpSpec,
+                        targets_file: Path | None = None, reuse: bool = False, cloud: str = "lidar",
+                        sensors: dict | None = None, threads: int = 1, clouds: QueryClouds | None = None
+                        ) -> dict[str, np.ndarray]:
+    """Point-to-plane ICP of each query's ``cloud`` (its LiDAR scan, or its camera's depth
+    cloud: :func:`query_cloud`) against its top-1 map scan, initialised from the match (turned
+    round by 180° when the match was a turned view); the map's targets saved to or read from
+    ``targets_file`` (:func:`map_icp_targets`).
 
-    def refine_block(block: range) -> list[tuple[float, float, float, float, int]]:
+    Per query: ``x``, ``y``, ``yaw`` (the registered world pose; NaN where not accepted),
+    ``fitness`` (0 where the cloud had nothing to register) and ``accepted`` (1 where the
+    registration passed :func:`streetloc.icp.registration.plausible_registration`). A function of
+    the top-1 match alone, not of the vote's K: :func:`apply_registrations` puts it on a voted
+    table. The queries are registered ``threads`` blocks at a time (the same arrays whatever
+    ``threads``); ``clouds``: the query drive's sources shared with other ICP modes."""
+    db, db_raw, q_raw = database.rows, database.raw, query.raw
+    targets = map_icp_targets(db, db_raw, np.asarray(top_frames), spec, targets_file, reuse)
+    rows = list(zip(query_frames, top_frames, top_turned))
+
+    def register_block(block: range) -> list[tuple[float, float, float, float, int]]:
         registration = QueryRegistration(db, q_raw, spec, targets, cloud, sensors, clouds)  # one per thread
-        refined = []
-        for qf, mf, turned, own in (rows[i] for i in block):
+        registered = []
+        for qf, mf, turned in (rows[i] for i in block):
             fit, keep = 0.0, False
             result = registration.register(int(qf), int(mf), yaw_matrix(math.pi if turned else 0.0))
             if result is not None:
                 rel, fit = result
                 keep = plausible_registration(rel, fit, spec)
-            if keep:
-                xy, yaw = registration.world_pose(int(mf), rel)
-            else:
-                xy, yaw = own[:2], float(own[2])
-            refined.append((float(xy[0]), float(xy[1]), yaw, fit, int(keep)))
-        return refined
+            xy, yaw = registration.world_pose(int(mf), rel) if keep else ((math.nan, math.nan), math.nan)
+            registered.append((float(xy[0]), float(xy[1]), float(yaw), float(fit), int(keep)))
+        return registered
 
-    refined = run_in_threads(refine_block, contiguous_blocks(len(rows), threads), threads)
-    xs, ys, yaws, fitness, accepted = (list(c) for c in zip(*refined)) if refined else ([],) * 5
+    done = run_in_threads(register_block, contiguous_blocks(len(rows), threads), threads)
+    cols = np.array(done, dtype=np.float64).reshape(len(done), 5)
+    return {"x": cols[:, 0], "y": cols[:, 1], "yaw": cols[:, 2], "fitness": cols[:, 3],
+            "accepted": cols[:, 4].astype(np.int64)}
+
+
+def apply_registrations(table: pd.DataFrame, registered: dict[str, np.ndarray], query_yaw: np.ndarray
+                        ) -> pd.DataFrame:
+    """A mode's per-query table with its accepted registrations (:func:`register_at_matches`)
+    in place of its estimates; a query without one keeps the mode's own (``icp_accepted`` 0)."""
+    out = table.copy()
+    keep = registered["accepted"].astype(bool)
+    xs = np.where(keep, registered["x"], table["pred_x"].to_numpy(np.float64))
+    ys = np.where(keep, registered["y"], table["pred_y"].to_numpy(np.float64))
+    yaws = np.where(keep, registered["yaw"], table["pred_yaw"].to_numpy(np.float64))
     out["pred_x"], out["pred_y"], out["pred_yaw"] = xs, ys, yaws
     q_xy = table[["true_x", "true_y"]].to_numpy()
     out["error_m"] = np.linalg.norm(out[["pred_x", "pred_y"]].to_numpy() - q_xy, axis=1)
-    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(np.array(yaws) - queries["yaw"].to_numpy())))
-    out["icp_fitness"] = fitness
-    out["icp_accepted"] = accepted
+    out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(yaws - np.asarray(query_yaw))))
+    out["icp_fitness"] = registered["fitness"]
+    out["icp_accepted"] = registered["accepted"]
     return out
+
+
+def refine_with_icp(table: pd.DataFrame, database: DriveFrames, query: DriveFrames, spec: IcpSpec,
+                    targets_file: Path | None = None, reuse: bool = False, cloud: str = "lidar",
+                    sensors: dict | None = None, threads: int = 1, clouds: QueryClouds | None = None
+                    ) -> pd.DataFrame:
+    """A mode's per-query table refined by ICP at its top-1 matches: :func:`register_at_matches`
+    then :func:`apply_registrations`."""
+    registered = register_at_matches(table["query_frame"].to_numpy(), table["top1_frame"].to_numpy(),
+                                     table["top1_turned"].to_numpy(), database, query, spec, targets_file,
+                                     reuse, cloud, sensors, threads, clouds)
+    return apply_registrations(table, registered, query.rows["yaw"].to_numpy())

@@ -1,13 +1,13 @@
-"""The ``localize_variant@<variant>`` stages: one robustness variant's recording localized one
+"""The ``localize_variant@<variant>`` stages: one robustness variant's recording matched one
 frame at a time in every mode against the unchanged clear map.
 
 The map's indexes are the ``localize`` stage's (``data/features``), the models those of the
 ``drives`` protocol. A mode whose query recording is byte-identical to the clear drive's
-would answer exactly as it did there, so its per-query table is the ``localize`` stage's
-one: only the modes the variant's modes file names under ``run`` are localized again. The
-metrics have the keys of ``metrics.json``'s ``drives``. The nearest views of the modes run
-again are written for the ``track_variant@<variant>`` stage, which tracks them: a change of
-``localize.k`` leaves those views, and so the tracked figures, as they were.
+would answer exactly as it did there: only the modes the variant's modes file names under
+``run`` are matched again. Their matches (all of their answers that the vote's K does not
+change, as the ``localize`` stage writes them) go to ``robustness_summary``, which votes;
+their nearest views to the ``track_variant@<variant>`` stage, which tracks them. Neither
+reads ``localize.k``, so an experiment over K runs none of these stages.
 """
 
 from __future__ import annotations
@@ -23,20 +23,19 @@ from streetloc.config.params import Params
 from streetloc.core.io import InputError, atomic_dir, atomic_write_text, to_json
 from streetloc.core.protocols import DriveFrames
 from streetloc.core.stage_times import log_variant_done
-from streetloc.core.variant_files import NEIGHBOURS_MODES, VariantRecording, saved_table
-from streetloc.evaluation.tables import table_metrics
+from streetloc.core.variant_files import NEIGHBOURS_MODES, VariantRecording
 from streetloc.icp.query_icp import QueryClouds
 from streetloc.imaging.image_files import read_index
-from streetloc.place.localizer import localize_all, write_neighbours
-from streetloc.place.modes import MODES
+from streetloc.place.localizer import match_all, write_neighbours
+from streetloc.place.matches import write_matches
 
 
 def run_localize_variant_stage(params: Params, name: str, raw_dir: Path, images_dir: Path, models_dir: Path,
-                               index_dir: Path, queries_dir: Path, variant_dir: Path, modes_file: Path,
-                               neighbours_dir: Path, out_json: Path) -> None:
-    """``out_json`` (``reports/robustness/<name>.json``): every mode's metrics on the variant, one
-    frame at a time; ``neighbours_dir``: the nearest views of the distance modes run again
-    (``<mode>.npz``, as the ``localize`` stage writes them) and their names, in order."""
+                               index_dir: Path, variant_dir: Path, modes_file: Path, neighbours_dir: Path,
+                               matches_dir: Path) -> None:
+    """``matches_dir``: the matches of the modes run again (``<mode>.npz`` and ``modes.json``, as
+    the ``localize`` stage writes them); ``neighbours_dir``: the nearest views of the distance
+    modes among them (``<mode>.npz``) and their names, in order."""
     start = time.perf_counter()
     set_deterministic(params.train.seed, params.train.threads)
     recording = VariantRecording(variant_dir, modes_file)
@@ -49,15 +48,12 @@ def run_localize_variant_stage(params: Params, name: str, raw_dir: Path, images_
     query = DriveFrames(pd.read_csv(recording.images / "index.csv"), recording.raw, recording.images)
     near: dict = {}
     clouds = QueryClouds()  # the variant drive's ICP sources, shared by its ICP modes
-    tables = localize_all(database, query, models_dir, "drives", params.localize, sensors, index_dir,
-                          reuse_indexes=True, modes=rerun, neighbours=near, clouds=clouds)
-    for mode in MODES:
-        if mode not in tables:
-            tables[mode] = saved_table(queries_dir / f"drives_{mode}.csv", "localize")
-    with atomic_dir(neighbours_dir) as tmp:
+    matches = match_all(database, query, models_dir, "drives", params.localize, sensors, index_dir,
+                        reuse_indexes=True, modes=rerun, neighbours=near, clouds=clouds)
+    with atomic_dir(matches_dir) as tmp_m, atomic_dir(neighbours_dir) as tmp_n:
+        write_matches(tmp_m, "", matches)
         for mode, arrays in near.items():
-            write_neighbours(tmp / f"{mode}.npz", query.rows["frame"].to_numpy(),
+            write_neighbours(tmp_n / f"{mode}.npz", query.rows["frame"].to_numpy(),
                              database.rows["frame"].to_numpy(), arrays)
-        atomic_write_text(tmp / NEIGHBOURS_MODES, to_json(list(near)))
-    atomic_write_text(out_json, to_json({mode: table_metrics(tables[mode]) for mode in MODES}))
+        atomic_write_text(tmp_n / NEIGHBOURS_MODES, to_json(list(near)))
     log_variant_done("localize_variant", name, time.perf_counter() - start, params.robustness.variants)

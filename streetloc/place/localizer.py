@@ -55,7 +55,7 @@ from streetloc.core.io import (
     tum_lines,
 )
 from streetloc.core.protocols import DriveFrames
-from streetloc.icp.query_icp import QueryClouds, refine_with_icp, wrap_angles
+from streetloc.icp.query_icp import QueryClouds, register_at_matches, wrap_angles
 from streetloc.icp.registration import (
     icp_spec,
 )
@@ -68,8 +68,8 @@ from streetloc.place.knn import (
     load_index,
     query_index,
     save_index,
-    vote_and_position,
 )
+from streetloc.place.matches import icp_matches, knn_matches, table_matches, top_matches, vote_all, vote_table
 from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode
 from streetloc.place.result_tables import result_table
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
@@ -149,6 +149,14 @@ def _embedder(mode: Mode, model_file: Path | None, p: LocalizeParams):
     return embed
 
 
+def search_depth(p: LocalizeParams) -> int:
+    """Nearest database rows searched per query: the vote's ``candidates`` (it reads the first
+    ``k``) and the track stage's ``track_neighbours``. The first columns of a deeper search are
+    the same rows and distances (ties go to the lower row either way), so neither ``k`` nor the
+    depth changes what a shallower search found."""
+    return max(p.candidates, p.track_neighbours)
+
+
 def index_spec(p: LocalizeParams) -> IndexSpec:
     return IndexSpec(p.index, p.hnsw_m, p.hnsw_ef_construction, p.hnsw_ef_search)
 
@@ -164,7 +172,7 @@ def _database_recipe(mode: Mode, model_file: Path | None, blocks: list[Block]) -
 def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: LocalizeParams) -> FeatureIndex:
     """The K-NN index over the mode's database views, block after block (``database_blocks``)."""
     if mode.kind == "oracle":  # nearest by true position
-        return build_index(db[["x", "y"]].to_numpy(), p.k, 0)  # exact: it is the floor
+        return build_index(db[["x", "y"]].to_numpy(), search_depth(p), 0)  # exact: it is the floor
     blocks = database_blocks(mode, p, db.columns)
     feats = None
     for b, (kind, turned, _) in enumerate(blocks):
@@ -173,10 +181,9 @@ def database_index(mode: Mode, db: pd.DataFrame, db_images: Path, embed, p: Loca
         if feats is None:
             feats = np.empty((len(blocks) * len(db), block.shape[1]), np.float32)
         feats[b * len(db):(b + 1) * len(db)] = block
-    # The track stage reads each query's track_neighbours nearest views, the vote its k. A
-    # retrieval descriptor is compact and unit-length as trained: not projected.
+    # A retrieval descriptor is compact and unit-length as trained: not projected.
     pca_dims = 0 if mode.kind == "retrieval" else p.pca_dims
-    return build_index(feats, max(p.k, p.track_neighbours), pca_dims, spec=index_spec(p))
+    return build_index(feats, search_depth(p), pca_dims, spec=index_spec(p))
 
 
 # Images read and embedded at a time (memory: a city's drive is thousands of images).
@@ -213,13 +220,13 @@ def neighbour_views(dist: np.ndarray, idx: np.ndarray, n_frames: int, turned_blo
     return out_v, out_d
 
 
-def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
-                  model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
-                  reuse_index: bool = False, built: dict | None = None
-                  ) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray] | None]:
-    """A retrieval mode (CNN, pixels or oracle) under one protocol → the per-query table, and
-    (CNN and pixels) each query's ``localize.track_neighbours`` nearest views and distances
-    (:func:`neighbour_views`).
+def match_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
+               model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
+               reuse_index: bool = False, built: dict | None = None
+               ) -> tuple[dict[str, np.ndarray], tuple[np.ndarray, np.ndarray] | None]:
+    """A retrieval mode (CNN, pixels or oracle) under one protocol → its matches (each query's
+    :func:`search_depth` nearest database rows: :func:`knn_matches`), and (CNN and pixels) each
+    query's ``localize.track_neighbours`` nearest views and distances (:func:`neighbour_views`).
 
     With ``index_file`` the database index is saved there, or, with ``reuse_index``, read
     from there instead of being rebuilt from the map images. ``built`` (a dict, kept by the
@@ -243,24 +250,28 @@ def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.Dat
     turned_blocks = [b.turned for b in blocks]
     if len(blocks) * len(db) != len(index.data):
         raise InputError(f"{index_file}: {len(index.data)} rows do not match the {len(db)} database frames")
-    db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, blocks)
     q_feats = (queries[["x", "y"]].to_numpy() if mode.kind == "oracle"
                else embed_images(embed, q_images, queries, mode.query, p.batch_size))
     dist_all, idx_all = query_index(index, q_feats)
-    dist, idx = dist_all[:, :p.k], idx_all[:, :p.k]
-    classes = np.unique(db["street"].to_numpy())
-    pred_street, pred_xy, shares = vote_and_position(dist, idx, db_street, db_xy, classes)
-    top = idx[:, 0]
-    table = result_table(queries, classes, pred_street=pred_street, pred_xy=pred_xy, pred_yaw=db_yaw[top],
-                         shares=shares, top_frame=db_frame[top], top_turned=turned[top], top_xy=db_xy[top],
-                         neighbour_frames=[" ".join(map(str, db_frame[row])) for row in idx],
-                         neighbour_dists=[" ".join(f"{d:.4f}" for d in row) for row in dist])
-    # The track filter's views: the track_neighbours nearest, whatever the vote's k (the first
-    # columns of a search for more are the same rows), so that tracking does not depend on k.
+    # The track filter's views: the track_neighbours nearest, whatever the vote's k.
     n_near = p.track_neighbours
     near = (None if mode.kind == "oracle"
             else neighbour_views(dist_all[:, :n_near], idx_all[:, :n_near], len(db), turned_blocks))
-    return table, near
+    db_xy, db_yaw, db_street, db_frame, turned = _turned_database(db, blocks)
+    rows = {"x": db_xy[:, 0], "y": db_xy[:, 1], "yaw": db_yaw, "street": db_street, "frame": db_frame,
+            "turned": turned}
+    return knn_matches(queries, dist_all, idx_all, rows, np.unique(db["street"].to_numpy())), near
+
+
+def localize_mode(mode: Mode, db: pd.DataFrame, db_images: Path, queries: pd.DataFrame, q_images: Path,
+                  model_file: Path | None, p: LocalizeParams, index_file: Path | None = None,
+                  reuse_index: bool = False, built: dict | None = None
+                  ) -> tuple[pd.DataFrame, tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`match_mode`, then the vote with ``localize.k``: the per-query table and the
+    track filter's views."""
+    matches, near = match_mode(mode, db, db_images, queries, q_images, model_file, p, index_file,
+                               reuse_index, built)
+    return vote_table(matches, p.k), near
 
 
 def localize_scancontext(db: pd.DataFrame, db_raw: Path, queries: pd.DataFrame, q_raw: Path,
@@ -329,11 +340,14 @@ def mode_model_path(models_dir: Path, protocol: str, mode: Mode) -> Path | None:
     return model_path(models_dir, protocol, mode.source)
 
 
-def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
-                 p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
-                 modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None,
-                 clouds: QueryClouds | None = None) -> dict[str, pd.DataFrame]:
-    """The per-query table of each of ``modes`` for one database and one set of queries.
+def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
+              p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
+              modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None,
+              clouds: QueryClouds | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """The matches of each of ``modes`` (in :data:`MODES` order) for one database and one set of
+    queries: everything of a mode's answer that the vote's K does not change (the nearest rows
+    searched, Scan Context's tables, the ICP registrations at the top-1 matches).
+    :func:`vote_all` turns them into per-query tables.
 
     With ``index_dir`` each mode's database index (for the ICP modes: the map scans as ICP
     targets, ``<protocol>_icp_targets.npz``) is saved there as ``<protocol>_<mode>.npz`` (or,
@@ -354,7 +368,7 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
             raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
     db, queries = database.rows, query.rows
     sensor_height = lidar_height_m(sensors)
-    tables: dict[str, pd.DataFrame] = {}
+    matches: dict[str, dict[str, np.ndarray]] = {}
     built: dict = {}  # the last database index built, for the next mode with the same one
     for name, mode in MODES.items():
         if name not in modes:
@@ -362,26 +376,39 @@ def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, pr
         index_file = index_dir / f"{protocol}_{name}.npz" if index_dir is not None else None
         near = None
         if mode.kind == "scancontext":
-            tables[name], near = localize_scancontext(
+            table, near = localize_scancontext(
                 db, database.raw, queries, query.raw, sensor_height,
                 ScanContextSpec(max_radius_m=sensors["lidar"]["max_range_m"]), index_file, reuse_indexes)
+            matches[name] = table_matches(table)
         elif mode.kind == "icp":
             targets = index_dir / f"{protocol}_{ICP_TARGETS}.npz" if index_dir is not None else None
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
-            tables[name] = refine_with_icp(tables[mode.refines], database, query, icp_spec(mode.cloud),
-                                           targets, reuse, mode.cloud, sensors, p.icp_threads, clouds)
+            query_frames, top_frames, top_turned = top_matches(matches[mode.refines])
+            registered = register_at_matches(query_frames, top_frames, top_turned, database, query,
+                                             icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors,
+                                             p.icp_threads, clouds)
+            matches[name] = icp_matches(mode.refines, registered, queries)
         else:
             model_file = mode_model_path(models_dir, protocol, mode)
             if model_file is not None and not model_file.is_file():
                 stage = "train_retrieval" if mode.kind == "retrieval" else "train"
                 raise InputError(f"{model_file}: missing (run the {stage} stage first)")
-            tables[name], near = localize_mode(mode, db, database.images, queries, query.images,
-                                               model_file, p,
-                                               index_file, reuse_indexes, built)
+            matches[name], near = match_mode(mode, db, database.images, queries, query.images, model_file, p,
+                                             index_file, reuse_indexes, built)
         if neighbours is not None and name in DISTANCE_MODES and near is not None:
             neighbours[name] = near
-    return tables
+    return matches
+
+
+def localize_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
+                 p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
+                 modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None,
+                 clouds: QueryClouds | None = None) -> dict[str, pd.DataFrame]:
+    """The per-query table of each of ``modes``: :func:`match_all`, then :func:`vote_all` with
+    ``localize.k``."""
+    return vote_all(match_all(database, query, models_dir, protocol, p, sensors, index_dir, reuse_indexes,
+                              modes, neighbours, clouds), p.k)
 
 
 def write_neighbours(path: Path, query_frames: np.ndarray, map_frames: np.ndarray,
