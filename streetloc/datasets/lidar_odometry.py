@@ -7,12 +7,11 @@ estimate the tracking filter is scored against. KISS-ICP registers with one thre
 result then does not depend on the thread count) and without deskewing (the simulator's
 scans are taken at one instant; KITTI's own scans come deskewed).
 
-Measured on the simulator's streets (``tests/test_kitti.py`` and docs/recorded_drives.md): a
-street between two rows of facades is the textbook degenerate case of scan matching (the
-facades constrain the lateral offset and the heading, little along the street), and the
-estimate falls short along the street by about 2 % at a 1 m voxel; finer voxels are worse
-there. The tracking filter's motion model (``track.motion_sigma_per_m``, 0.1 per metre) spans
-it.
+A straight street between two rows of facades is the degenerate case of scan matching: the
+facades fix the lateral offset and the heading, little fixes the motion along the street, so
+the estimate there falls somewhat short along it (figures: docs/recorded_drives.md), within
+what the tracking filter's motion model spans; scans much sparser than the default LiDAR's
+(the smoke test's 8 × 120 rays, a frame every 2 m) do not register along a street at all.
 """
 
 from __future__ import annotations
