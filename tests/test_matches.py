@@ -94,7 +94,7 @@ def test_missing_or_corrupt_matches_are_named(tmp_path: Path):
     with pytest.raises(InputError, match=r"drives_modes.json: missing \(run the localize stage first\)"):
         read_matches(tmp_path, "drives_")
     (tmp_path / "modes.json").write_text('["lidar", "nonsense"]')
-    with pytest.raises(InputError, match=r"modes.json: expected a list of modes"):
+    with pytest.raises(InputError, match=r"modes.json: expected a list of mode names"):
         read_matches(tmp_path)
     (tmp_path / "modes.json").write_text('["lidar"]')
     (tmp_path / "lidar.npz").write_bytes(b"PK\x03\x04 truncated")

@@ -23,7 +23,7 @@ from streetloc.core.stage_times import log_variant_done
 from streetloc.core.variant_files import NEIGHBOURS_MODES, VariantRecording, saved_table
 from streetloc.evaluation.tables import table_metrics
 from streetloc.imaging.image_files import read_index
-from streetloc.place.modes import ICP_TARGETS, TRACKED_MODES
+from streetloc.place.modes import ICP_TARGETS, TRACKED_MODES, read_mode_listing
 from streetloc.tracking.bayes_filter import TrackSpec
 from streetloc.tracking.drive_tracking import read_neighbours, track_all
 
@@ -31,15 +31,7 @@ from streetloc.tracking.drive_tracking import read_neighbours, track_all
 def read_variant_neighbours(neighbours_dir: Path, query_frames: np.ndarray, map_frames: np.ndarray
                             ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The nearest views ``localize_variant`` saved, by mode, in the order it ran them."""
-    listing = neighbours_dir / NEIGHBOURS_MODES
-    try:
-        modes = json.loads(listing.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{listing}: missing (run the localize_variant stage first)") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{listing}: not JSON ({exc.msg})") from None
-    if not isinstance(modes, list) or not all(isinstance(m, str) for m in modes):
-        raise InputError(f"{listing}: expected a list of mode names")
+    modes = read_mode_listing(neighbours_dir / NEIGHBOURS_MODES, "localize_variant")
     return {m: read_neighbours(neighbours_dir / f"{m}.npz", query_frames, map_frames) for m in modes}
 
 

@@ -12,7 +12,6 @@ Three forms, each a dict of arrays saved as one ``.npz`` (no pickles):
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ import pandas as pd
 
 from streetloc.core.io import InputError, atomic_write_npz, atomic_write_text, read_npz, to_json
 from streetloc.icp.query_icp import apply_registrations
-from streetloc.place.modes import MODES
+from streetloc.place.modes import read_mode_listing
 from streetloc.place.result_tables import result_table
 
 # What a per-query table needs of the queries (their truth), kept in each mode's matches.
@@ -149,15 +148,7 @@ def write_matches(directory: Path, prefix: str, matches: dict[str, dict[str, np.
 
 def read_matches(directory: Path, prefix: str = "") -> dict[str, dict[str, np.ndarray]]:
     """The matches :func:`write_matches` wrote (an InputError naming a missing or corrupt file)."""
-    listing = directory / f"{prefix}{MATCHES_MODES}"
-    try:
-        names = json.loads(listing.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{listing}: missing (run the localize stage first)") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{listing}: not JSON ({exc.msg})") from None
-    if not isinstance(names, list) or not all(isinstance(n, str) and n in MODES for n in names):
-        raise InputError(f"{listing}: expected a list of modes among {', '.join(MODES)}")
+    names = read_mode_listing(directory / f"{prefix}{MATCHES_MODES}", "localize")
     out = {}
     for name in names:
         path = directory / f"{prefix}{name}.npz"

@@ -3,8 +3,11 @@ and which recording of the query drive it reads."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
+from streetloc.core.io import InputError
 from streetloc.imaging.kinds import kind_sensor
 
 
@@ -59,3 +62,17 @@ def query_sensor(name: str) -> str:
     if mode.kind == "oracle":
         return "poses"
     return kind_sensor(mode.query)
+
+
+def read_mode_listing(path: Path, stage: str) -> list[str]:
+    """The JSON list of modes a stage writes beside its per-mode files, in the order it ran
+    them (an InputError naming the file when it is missing, not JSON or not such a list)."""
+    try:
+        names = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing (run the {stage} stage first)") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not JSON ({exc.msg})") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) and n in MODES for n in names):
+        raise InputError(f"{path}: expected a list of mode names among {', '.join(MODES)}")
+    return names
