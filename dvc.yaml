@@ -2,6 +2,7 @@ stages:
   simulate:
     cmd: python stages/simulate.py
     deps:
+    - ${data.kitti.root}
     - stages/simulate.py
     - streetloc/__init__.py
     - streetloc/config/__init__.py
@@ -14,6 +15,12 @@ stages:
     - streetloc/core/figures.py
     - streetloc/core/io.py
     - streetloc/core/logs.py
+    - streetloc/core/protocols.py
+    - streetloc/datasets/__init__.py
+    - streetloc/datasets/import_kitti.py
+    - streetloc/datasets/kitti.py
+    - streetloc/datasets/kitti_source.py
+    - streetloc/datasets/lidar_odometry.py
     - streetloc/exact/__init__.py
     - streetloc/exact/exactmath.py
     - streetloc/pipeline/__init__.py
@@ -35,6 +42,7 @@ stages:
     - streetloc/sim/sensors.py
     - streetloc/sim/world.py
     params:
+    - data
     - world
     - robot
     - lidar
@@ -83,6 +91,7 @@ stages:
     - streetloc/sensor_models/beams.py
     - streetloc/sensor_models/weather.py
     params:
+    - data.source
     - images
     - executor
     outs:
@@ -114,9 +123,11 @@ stages:
     - streetloc/exact/exacttorch.py
     - streetloc/imaging/__init__.py
     - streetloc/imaging/image_files.py
+    - streetloc/imaging/kinds.py
     - streetloc/pipeline/__init__.py
     - streetloc/pipeline/train.py
     params:
+    - data.source
     - train
     - executor
     outs:
@@ -208,6 +219,7 @@ stages:
     - streetloc/sensor_models/__init__.py
     - streetloc/sensor_models/beams.py
     params:
+    - data.source
     - localize.feature_layer
     - localize.candidates
     - localize.rotate_database
@@ -322,6 +334,7 @@ stages:
     - streetloc/tracking/drive_tracking.py
     - streetloc/tracking/icp_follow.py
     params:
+    - data.source
     - track
     outs:
     - reports/tracked:
@@ -366,6 +379,8 @@ stages:
     - streetloc/tracking/__init__.py
     - streetloc/tracking/bayes_filter.py
     params:
+    - data.kitti.odometry
+    - data.source
     - world
     outs:
     - reports/evaluate:
@@ -657,6 +672,7 @@ stages:
     - streetloc/pipeline/__init__.py
     - streetloc/pipeline/report.py
     params:
+    - data
     - world
     - robot
     - lidar

@@ -1,6 +1,25 @@
 # streetloc pipeline parameters. Every stage validates the whole file at start
 # (streetloc/config/params.py holds the schema, the allowed ranges and the defaults).
 
+data:                         # where the drives come from (docs/recorded_drives.md)
+  source: simulate            # simulate: the pybullet city | kitti: a recorded KITTI odometry dataset (LiDAR modes)
+  kitti:                      # data.source kitti only
+    root: data/kitti          # holds sequences/<NN>/ (velodyne/, poses.txt or ../../poses/<NN>.txt, calib.txt, times.txt)
+    map: "00"
+    query: "00"               # = map: one sequence, its first map_frames frames the map, its later revisits the queries
+    map_frames: 0             # 0: the first half
+    revisit_gap_s: 30.0       # queries at least this long after the map's last frame ...
+    revisit_m: 5.0            # ... with a map frame this close (the queries that have a right answer)
+    map_spacing_m: 1.0        # one map frame per this many metres driven (0: every frame)
+    odometry: kiss-icp        # the queries' LiDAR odometry for the track stage | none (no tracking odometry: not tracked)
+    voxel_size_m: 1.0
+    beams: 64                 # the LiDAR (default: KITTI's Velodyne HDL-64E), its beams spread over elevation_deg
+    elevation_deg: [-24.9, 2.0]
+    azimuth_steps: 2083
+    min_range_m: 2.5
+    max_range_m: 120.0
+    mount_height_m: 1.73      # above the ground
+
 world:                        # the procedural city (paper II-I)
   seed: 0                     # another seed: another city with the same structure
   streets: 4                  # streets in the grid

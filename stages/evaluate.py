@@ -11,7 +11,7 @@ def main() -> None:
     with exit_on_input_error():
         run_evaluate_stage(Path("reports/queries"), Path("reports/tracked"), Path("reports/metrics.json"),
                            Path("reports/per_street.csv"), Path("reports/evaluate"), params.world,
-                           Path("reports/headline.json"))
+                           Path("reports/headline.json"), params.data)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_images_stage(params.images, Path("data/raw"), Path("data/images"), Path("reports/images"),
-                         params.executor)
+                         params.executor, params.data.sensors)
 
 
 if __name__ == "__main__":

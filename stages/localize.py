@@ -11,7 +11,7 @@ def main() -> None:
     with exit_on_input_error():
         run_localize_stage(params.localize, params.train, Path("data/raw"), Path("data/images"),
                            Path("models"), Path("data/matches"), Path("data/features"),
-                           Path("data/neighbours"))
+                           Path("data/neighbours"), params.data.sensors)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ def main() -> None:
     with exit_on_input_error():
         run_track_stage(TrackSpec(**params.track.model_dump()), Path("data/raw"), Path("data/images"),
                         Path("reports/queries"), Path("data/neighbours"), Path("data/features"),
-                        Path("reports/tracked"), Path("reports/trajectories"))
+                        Path("reports/tracked"), Path("reports/trajectories"), params.data.sensors)
 
 
 if __name__ == "__main__":

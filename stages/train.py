@@ -10,7 +10,7 @@ def main() -> None:
     params = start_stage()
     with exit_on_input_error():
         run_train_stage(params.train, Path("data/images"), Path("models"), Path("reports/train"),
-                        params.executor)
+                        params.executor, params.data.sensors)
 
 
 if __name__ == "__main__":

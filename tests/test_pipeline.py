@@ -791,3 +791,92 @@ def test_a_recorded_drive_with_a_missing_column_or_a_corrupt_scan_is_named(clone
     assert proc.returncode == 1
     line = proc.stderr.strip().splitlines()[-1]
     assert str(drive / "lidar" / "000002.pcd") in line and not (tmp_path / "out").exists()
+
+
+KITTI_SMOKE = {"data.source": "kitti", "data.kitti.map": "00", "data.kitti.query": "00",
+               "data.kitti.revisit_gap_s": 0.5, "data.kitti.map_spacing_m": 0.0,
+               # the smoke LiDAR, as the simulator's sensors.json describes it
+               "data.kitti.beams": 8, "data.kitti.elevation_deg": [-15.0, 15.0],
+               "data.kitti.azimuth_steps": 120, "data.kitti.min_range_m": 0.1, "data.kitti.max_range_m": 30.0,
+               "data.kitti.mount_height_m": 0.55,
+               "robustness.variants": [], "images.thinned_mor_m": 0.0, "localize.thinned_views": False,
+               "train.labels": "place"}
+
+
+def test_the_pipeline_runs_on_a_kitti_sequence_in_place_of_the_simulator(clone: Path, tmp_path: Path):
+    """``data.source: kitti`` on the smoke map and query drives written as one KITTI sequence (the
+    one-sequence revisit protocol: the map's frames the database, the query drive's the
+    revisits): every stage runs on the recorded scans, with the LiDAR modes only, no street
+    figures, and Scan Context (no training) finds the same map frames as on the simulator's data."""
+    raw = clone / "data" / "raw"
+    seq = tmp_path / "kitti" / "sequences" / "00"
+    proc = subprocess.run([sys.executable, "-m", "streetloc.datasets.export_kitti", str(raw / "map"),
+                           str(raw / "query"), str(seq)], cwd=clone, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    dst = tmp_path / "recorded"
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=clone, capture_output=True, text=True,
+                           check=True).stdout.split("\0")
+    for rel in filter(None, files):
+        if (clone / rel).is_file():  # (not the committed results DVC has since replaced)
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(clone / rel, dst / rel)
+    params = yaml.safe_load((dst / "params.yaml").read_text())
+    for key, value in {**KITTI_SMOKE, "data.kitti.root": str(tmp_path / "kitti"),
+                       "data.kitti.map_frames": len(pd.read_csv(raw / "map" / "poses.csv"))}.items():
+        *path, last = key.split(".")
+        node = params
+        for k in path:
+            node = node[k]
+        node[last] = value
+    (dst / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
+    subprocess.run(git + ["commit", "-qm", "kitti"], cwd=dst, check=True)
+    _run(["dvc", "repro"], dst)
+
+    from streetloc.core.protocols import NO_STREET
+    from streetloc.evaluation.tables import STREET_METRICS
+    from streetloc.place.modes import TRACKED_MODES, modes_for_sensors
+
+    sim_query = pd.read_csv(raw / "query" / "poses.csv")
+    query = pd.read_csv(dst / "data" / "raw" / "query" / "poses.csv")
+    assert len(query) == len(sim_query) and (query["street"] == NO_STREET).all()
+    assert np.isfinite(query[["odom_x", "odom_y", "odom_yaw"]].to_numpy()).all()  # KISS-ICP's
+    metrics = json.loads((dst / "reports" / "metrics.json").read_text())
+    lidar_modes = modes_for_sensors(("lidar",))
+    assert tuple(metrics["drives"]) == lidar_modes
+    assert set(metrics["drives_tracked"]) == {m for m in TRACKED_MODES if m in lidar_modes}
+    for modes in metrics.values():
+        for figures in modes.values():
+            assert not set(STREET_METRICS) & set(figures) and "recall1_5m" in figures
+    ours = pd.read_csv(dst / "reports" / "queries" / "drives_scancontext.csv")
+    sim = pd.read_csv(clone / "reports" / "queries" / "drives_scancontext.csv")
+    np.testing.assert_allclose(ours[["pred_x", "pred_y"]], sim[["pred_x", "pred_y"]], atol=1e-3)
+    sim_metrics = json.loads((clone / "reports" / "metrics.json").read_text())["drives"]["scancontext"]
+    assert metrics["drives"]["scancontext"]["recall1_5m"] == sim_metrics["recall1_5m"]
+    assert (dst / "reports" / "report.md").read_text().startswith("# streetloc report: recorded drives")
+    assert (dst / "reports" / "simulate" / "drives.png").is_file()
+    assert not (dst / "models" / "table1" / "drives_fusion.pt").exists()  # no camera, no camera CNN
+
+    # Read without odometry (data.kitti.odometry: none): nothing tracked, the single-frame figures only.
+    from streetloc.config.params import DataParams, KittiParams
+    from streetloc.pipeline.evaluate import run_evaluate_stage
+    from streetloc.pipeline.track import run_track_stage
+    from streetloc.tracking.bayes_filter import TrackSpec
+
+    bare = tmp_path / "bare_raw"
+    shutil.copytree(dst / "data" / "raw", bare)
+    query.drop(columns=["odom_x", "odom_y", "odom_yaw"]).to_csv(bare / "query" / "poses.csv", index=False)
+    out = tmp_path / "bare"
+    run_track_stage(TrackSpec(**yaml.safe_load((dst / "params.yaml").read_text())["track"]), bare,
+                    dst / "data" / "images", dst / "reports" / "queries", dst / "data" / "neighbours",
+                    dst / "data" / "features", out / "tracked", out / "trajectories", ("lidar",))
+    assert not list((out / "tracked").iterdir())
+    assert sorted(p.name for p in (out / "trajectories").iterdir()) == sorted(f"{m}.tum" for m in lidar_modes)
+    no_odometry = DataParams(source="kitti", kitti=KittiParams(odometry="none"))
+    run_evaluate_stage(dst / "reports" / "queries", out / "tracked", out / "metrics.json",
+                       out / "per_street.csv", out / "evaluate", None, data=no_odometry)
+    bare_metrics = json.loads((out / "metrics.json").read_text())
+    assert "drives_tracked" not in bare_metrics and bare_metrics["drives"] == metrics["drives"]

@@ -45,7 +45,7 @@ Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Increasing = Annotated[tuple[float, float], Field(strict=False, description="a list of 2 numbers"),
                        _require(lambda v: list(v) == sorted(v), "expected increasing values")]
 Variants = Annotated[tuple[Annotated[str, AfterValidator(_known_variant)], ...],
-                     Field(strict=False, min_length=1, description="a non-empty list of strings"),
+                     Field(strict=False, description="a list of strings"),
                      _require(lambda v: len(set(v)) == len(v), "expected distinct values")]
 
 # Yaw offsets of the turned camera-view wedges (degrees, left positive; 0 is the wedge itself).
@@ -53,6 +53,9 @@ YawOffsets = Annotated[tuple[float, ...], Field(strict=False, description="a lis
                        _require(lambda v: len(set(v)) == len(v) and 0.0 not in v,
                                 "expected distinct non-zero values"),
                        _require(lambda v: all(-30.0 <= d <= 30.0 for d in v), "expected values in [-30, 30]")]
+
+PathText = Annotated[str, _require(lambda v: v.strip() == v != "", "expected a non-empty path")]
+SequenceName = Annotated[str, _require(lambda v: v.isalnum(), "expected a sequence directory name like 00")]
 
 SchedulerAddress = Annotated[str, _require(lambda v: v.strip() == v != "" and " " not in v,
                                            "expected a scheduler address like tcp://host:8786, or null")]
@@ -349,6 +352,48 @@ class RobustnessParams(_Section):
                           "exposure_x2", "blackout")
 
 
+class KittiParams(_Section):
+    """A recorded KITTI odometry dataset read as the map and query drives (``data.source: kitti``;
+    streetloc/datasets/kitti_source.py, docs/recorded_drives.md)."""
+
+    root: PathText = "data/kitti"     # holds sequences/<NN>/ (poses.txt in it, or the benchmark's poses/)
+    map: SequenceName = "00"
+    query: SequenceName = "00"        # the map's sequence: one sequence, its later revisits the queries
+    # One sequence: its first map_frames frames are the map (0: the first half), the queries
+    # those at least revisit_gap_s after the map's last frame with a map frame within revisit_m.
+    map_frames: int = Field(0, ge=0, le=10**7)
+    revisit_gap_s: float = Field(30.0, ge=0.0, le=10**6)
+    revisit_m: float = Field(5.0, gt=0.0, le=1000.0)
+    map_spacing_m: float = Field(1.0, ge=0.0, le=100.0)  # map frames kept one per this many metres (0: all)
+    odometry: Literal["none", "kiss-icp"] = "kiss-icp"   # the queries' odometry (none: nothing tracked)
+    voxel_size_m: float = Field(1.0, gt=0.0, le=10.0)    # KISS-ICP's voxel size
+    # The LiDAR (default: KITTI's Velodyne HDL-64E): its beams spread evenly over the elevations,
+    # its mount above the ground under it, its range.
+    beams: int = Field(64, ge=1, le=256)
+    elevation_deg: Increasing = (-24.9, 2.0)
+    azimuth_steps: int = Field(2083, ge=8, le=100000)
+    min_range_m: float = Field(2.5, ge=0.0, le=10.0)
+    max_range_m: float = Field(120.0, ge=1.0, le=500.0)
+    mount_height_m: float = Field(1.73, gt=0.0, le=10.0)
+
+
+class DataParams(_Section):
+    """Where the drives come from: the simulator (``simulate``) or a recorded KITTI dataset."""
+
+    source: Literal["simulate", "kitti"] = "simulate"
+    kitti: KittiParams = KittiParams()
+
+    @property
+    def tracked(self) -> bool:
+        """Whether the query drive has odometry, so that the track stage tracks it."""
+        return self.source == "simulate" or self.kitti.odometry != "none"
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """The sensors the drives hold: KITTI has no depth camera, so only its LiDAR is read."""
+        return ("lidar", "camera") if self.source == "simulate" else ("lidar",)
+
+
 class ExecutorParams(_Section):
     """Where the stages' independent tasks run (streetloc/core/executor.py); no output depends on it."""
 
@@ -379,6 +424,7 @@ class SimulationParams(_Section):
 class Params(_Section):
     """The whole of ``params.yaml``, one section per key."""
 
+    data: DataParams = DataParams()
     world: WorldParams = WorldParams()
     robot: RobotParams = RobotParams()
     lidar: LidarParams = LidarParams()
@@ -405,6 +451,7 @@ class Params(_Section):
     def _check_consistency(self) -> Params:
         """Rules across keys; they run once every key is valid on its own."""
         w, c, lidar = self.world, self.camera, self.lidar
+        self._check_source()
         if self.retrieval.negative_m < self.retrieval.positive_m:
             raise ParamsError(f"retrieval.negative_m: got {self.retrieval.negative_m}, expected at least "
                               f"retrieval.positive_m ({self.retrieval.positive_m})")
@@ -442,6 +489,30 @@ class Params(_Section):
                 raise ParamsError(f"drives.{name}.lateral_offset_m: got {d.lateral_offset_m}, must keep "
                                   f"the robot on the roadway, |value| ≤ {w.road_width_m / 2 - 1.0}")
         return self
+
+
+    def _check_source(self) -> None:
+        """A recorded source has no simulator to record variants, no fog-thinned scans and no
+        streets: the keys that need them must say so."""
+        if self.data.source == "simulate":
+            if not self.robustness.variants:
+                raise ParamsError("robustness.variants: got [], expected a non-empty list of strings "
+                                  "(an empty list only with data.source: kitti)")
+            return
+        k = self.data.kitti
+        rules = ((self.robustness.variants, "robustness.variants", "[] (no simulator to record them)"),
+                 (self.images.thinned_mor_m > 0, "images.thinned_mor_m", "0 (no fog-thinned scans)"),
+                 (self.localize.thinned_views, "localize.thinned_views", "false (no fog-thinned scans)"),
+                 (self.train.labels == "street", "train.labels", "place (no streets in the data)"))
+        for wrong, key, allowed in rules:
+            if wrong:
+                raise ParamsError(f"{key}: with data.source kitti, expected {allowed}")
+        if k.elevation_deg[0] >= k.elevation_deg[1] and k.beams > 1:
+            raise ParamsError(f"data.kitti.elevation_deg: got {list(k.elevation_deg)}, expected two "
+                              "increasing values for several beams")
+        if k.min_range_m >= k.max_range_m:
+            raise ParamsError(f"data.kitti.min_range_m: got {k.min_range_m}, must be below "
+                              f"data.kitti.max_range_m ({k.max_range_m})")
 
 
 _TYPE_WORDS = {"int_type": "an integer", "float_type": "a number", "bool_type": "true/false",

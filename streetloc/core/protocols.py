@@ -16,6 +16,9 @@ import numpy as np
 import pandas as pd
 
 PROTOCOLS = ("drives", "random70")
+# The street of a frame recorded where there are no streets (a KITTI sequence): the simulated
+# city numbers its streets from 1. Where every frame has it, no street accuracy is reported.
+NO_STREET = 0
 
 
 @dataclass(frozen=True)
@@ -48,8 +51,12 @@ def protocol_frames(protocol: str, map_index: pd.DataFrame, query_index: pd.Data
 
 
 def labels_for(rows: pd.DataFrame, kind: str, place_m: float) -> np.ndarray:
-    """Class labels: the street (the paper) or a place (street and N-metre segment along it)."""
+    """Class labels: the street (the paper) or a place (street and N-metre segment along it;
+    where the frames have no streets, the N-metre square of the ground plane they lie in)."""
     if kind == "street":
         return rows["street"].to_numpy().astype(str)
+    if (rows["street"].to_numpy() == NO_STREET).all():
+        cells = np.floor(rows[["x", "y"]].to_numpy(float) / place_m).astype(int)
+        return np.array([f"{cx}:{cy}" for cx, cy in cells])
     seg = np.floor(rows["s_m"].to_numpy() / place_m).astype(int)
     return np.array([f"{s}:{g}" for s, g in zip(rows["street"], seg)])

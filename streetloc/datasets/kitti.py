@@ -185,10 +185,11 @@ class KittiSequence:
 
     def lidar_poses(self) -> np.ndarray:
         """(n, 4, 4) the LiDAR's pose per frame, in the origin's frame where the sequence has
-        one, else in the first camera's: T_cam · Tr."""
+        one, else in the first LiDAR's (x forward, y left, z up, as the pipeline's ground plane
+        needs; the first camera's frame has y down): origin · T_cam · Tr."""
         if self.camera_poses is None:
             raise InputError(f"{self.root}: no poses.txt (a sequence without ground truth)")
-        origin = np.eye(4) if self.origin is None else self.origin
+        origin = np.linalg.inv(self.calib["Tr"]) if self.origin is None else self.origin
         return origin @ self.camera_poses @ self.calib["Tr"]
 
 

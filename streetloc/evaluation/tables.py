@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from streetloc.core.io import InputError
+from streetloc.core.protocols import NO_STREET
 from streetloc.evaluation.metrics import error_distance, localization_metrics, paper_mse
 from streetloc.sim.world import street_name
 from streetloc.tracking.bayes_filter import first_fix_m
@@ -35,12 +36,20 @@ def _votes(t: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return t[cols].to_numpy(), (t["true_street"].to_numpy()[:, None] == streets[None, :]).astype(float)
 
 
+# The figures that score the street: none where the data has no streets (NO_STREET).
+STREET_METRICS = ("street_accuracy", "macro_f1", "paper_mse")
+
+
 def table_metrics(t: pd.DataFrame) -> dict:
-    """The metrics of a per-query table; a tracked one (with ``segment``) adds ``first_fix_m``."""
+    """The metrics of a per-query table; a tracked one (with ``segment``) adds ``first_fix_m``.
+    Queries recorded where there are no streets (every ``true_street`` NO_STREET) get no
+    street figures: every estimate would be on the one "street", a right answer by construction."""
     ed = error_distance(t[["pred_x", "pred_y"]].to_numpy(), t[["true_x", "true_y"]].to_numpy())
     shares, onehot = _votes(t)
     out = localization_metrics(t["true_street"].to_numpy(), t["pred_street"].to_numpy(), ed,
                                t["top1_true_distance_m"].to_numpy(), shares, onehot)
+    if (t["true_street"].to_numpy() == NO_STREET).all():
+        out = {k: v for k, v in out.items() if k not in STREET_METRICS}
     if "segment" in t.columns:
         fix = first_fix_m(t["segment"].to_numpy(), t[["true_x", "true_y"]].to_numpy(), ed)
         out["first_fix_m"] = round(fix, 6)
@@ -69,14 +78,17 @@ def error_cdf(errors: np.ndarray, points: int = 200) -> pd.DataFrame:
 
 
 HEADLINE_MODES = ("paper", "lidar", "lidar_icp", "lidar_retrieval", "depth25d", "depth25d_icp", "scancontext")
-HEADLINE_KEYS = ("street_accuracy", "recall1_5m", "med_m")
+HEADLINE_KEYS = ("street_accuracy", "recall1_5m", "med_m")  # those a mode's metrics have
 
 
 def headline_metrics(metrics: dict) -> dict:
     """The handful of figures a user compares between experiments (``dvc exp show``,
     ``dvc metrics diff``): the headline modes' street accuracy, Recall@1 within 5 m and MED, one
     frame at a time (``drives``) and tracked; the rest stays in ``metrics.json``."""
-    return {protocol: {mode: {k: metrics[protocol][mode][k] for k in HEADLINE_KEYS}
+    def headline(m: dict) -> dict:
+        return {k: m[k] for k in HEADLINE_KEYS if k in m}
+
+    return {protocol: {mode: headline(metrics[protocol][mode])
                        for mode in HEADLINE_MODES if mode in metrics.get(protocol, {})}
             for protocol in ("drives", TRACKED)}
 

@@ -13,6 +13,19 @@ import numpy as np  # noqa: E402
 from streetloc.core.figures import save_figure
 
 
+def lidar_views_panel(rows: list[tuple[str, np.ndarray]], path: Path) -> None:
+    """The LiDAR 2.5D images of a few frames side by side: the images stage's figure for drives
+    without a camera (no Fig. 8 to draw)."""
+    fig, axes = plt.subplots(1, len(rows), figsize=(2.6 * len(rows), 2.9), squeeze=False)
+    for ax, (label, img) in zip(axes[0], rows):
+        ax.imshow(img)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(label, fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def fig8_panel(rows: list, path: Path) -> None:
     """Like the paper's Fig. 8: per street, RGB, depth, IHS fusion, LiDAR 2.5D and depth-2.5D
     (as ``images.depth_sampling`` makes it, and dense)."""

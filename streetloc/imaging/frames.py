@@ -74,7 +74,7 @@ class ImageSpecs:
     noise: NoiseSpec
     raster: RasterSpec
     beams: BeamPattern
-    camera: CameraModel
+    camera: CameraModel | None  # None: drives without a camera (only LiDAR kinds made)
     fusion_mode: str
     fusion_weight: float
     depth_stride: int
@@ -106,7 +106,7 @@ def image_specs(p: ImagesParams, sensors: dict) -> ImageSpecs:
                         p.noise_residual_factor),
         raster=RasterSpec(224, p.extent_m, p.height_max_m, p.density_max, lidar["max_range_m"]),
         beams=BeamPattern(tuple(lidar["elevation_deg"]), lidar["azimuth_steps"]),
-        camera=CameraModel.from_sensors(sensors),
+        camera=CameraModel.from_sensors(sensors) if "camera" in sensors else None,
         fusion_mode=p.fusion_mode,
         fusion_weight=p.fusion_weight,
         depth_stride=p.depth_stride,
@@ -278,6 +278,8 @@ def make_drive_images(raw_drive: Path, out_drive: Path, p: ImagesParams, kinds: 
     return index
 
 
-def make_images(raw_dir: Path, out_dir: Path, p: ImagesParams, executor: Executor | None = None
-                ) -> dict[str, pd.DataFrame]:
-    return {d: make_drive_images(raw_dir / d, out_dir / d, p, drive_kinds(d, p), executor) for d in DRIVES}
+def make_images(raw_dir: Path, out_dir: Path, p: ImagesParams, executor: Executor | None = None,
+                sensors: tuple[str, ...] = ("lidar", "camera")) -> dict[str, pd.DataFrame]:
+    """Both drives' images of the kinds their ``sensors`` make (:func:`drive_kinds`)."""
+    return {d: make_drive_images(raw_dir / d, out_dir / d, p, drive_kinds(d, p, sensors), executor)
+            for d in DRIVES}

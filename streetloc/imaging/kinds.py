@@ -39,9 +39,14 @@ def kind_sensor(kind: str) -> str:
     return KIND_SENSOR[split_turned_view(kind)[0]]
 
 
-def drive_kinds(drive: str, p: ImagesParams) -> tuple[str, ...]:
-    """The image kinds the stage makes for a drive: every kind, and on the map drive (the
-    database) the turned wedges of ``images.fov_yaw_offsets_deg`` too."""
-    if drive != "map":
-        return KINDS
-    return KINDS + tuple(turned_view_kind(k, d) for k in FOV_KINDS for d in p.fov_yaw_offsets_deg)
+def drive_kinds(drive: str, p: ImagesParams, sensors: tuple[str, ...] = ("lidar", "camera")
+                ) -> tuple[str, ...]:
+    """The image kinds the stage makes for a drive recorded with ``sensors``: every kind made
+    from them, and on the map drive (the database) the turned wedges of
+    ``images.fov_yaw_offsets_deg`` too. The camera-view wedges need the camera's view: without a
+    camera there are none."""
+    kinds = tuple(k for k in KINDS
+                  if KIND_SENSOR[k] in sensors and (k not in FOV_KINDS or "camera" in sensors))
+    if drive != "map" or "camera" not in sensors:
+        return kinds
+    return kinds + tuple(turned_view_kind(k, d) for k in FOV_KINDS for d in p.fov_yaw_offsets_deg)

@@ -18,13 +18,16 @@ from streetloc.core.protocols import PROTOCOLS, DriveFrames, protocol_frames
 from streetloc.imaging.image_files import read_index
 from streetloc.place.localizer import match_all, write_neighbours
 from streetloc.place.matches import write_matches
+from streetloc.place.modes import modes_for_sensors
 
 log = logging.getLogger(__name__)
 
 
 def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images_dir: Path,
-                       models_dir: Path, matches_dir: Path, index_dir: Path, neighbours_dir: Path) -> None:
-    """Every mode's matches under every protocol (``matches_dir/<protocol>_<mode>.npz``); the
+                       models_dir: Path, matches_dir: Path, index_dir: Path, neighbours_dir: Path,
+                       recorded: tuple[str, ...] = ("lidar", "camera")) -> None:
+    """Every mode the drives' ``recorded`` sensors allow (:func:`modes_for_sensors`): its
+    matches under every protocol (``matches_dir/<protocol>_<mode>.npz``); the
     ``drives`` protocol's map indexes under ``index_dir`` (read again by the robustness stages)
     and its modes' nearest views under ``neighbours_dir`` (read by the track stage)."""
     set_deterministic(tp.seed, tp.threads)
@@ -45,7 +48,8 @@ def run_localize_stage(p: LocalizeParams, tp: TrainParams, raw_dir: Path, images
             matches = match_all(DriveFrames(db, raw_dir / db_drive, images_dir / db_drive),
                                 DriveFrames(queries, raw_dir / q_drive, images_dir / q_drive),
                                 models_dir, protocol, p, sensors, tmp_i if protocol == "drives" else None,
-                                neighbours=near if protocol == "drives" else None)
+                                neighbours=near if protocol == "drives" else None,
+                                modes=modes_for_sensors(recorded))
             write_matches(tmp_m, f"{protocol}_", matches)
             log.info("%s: %d queries matched in %d modes", protocol, len(queries), len(matches))
             for name, arrays in near.items():

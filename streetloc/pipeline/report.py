@@ -169,14 +169,55 @@ def _scale_section(knn_csv: Path) -> list[str]:
             _md_table(df), f"![K-NN scaling]({knn_csv.with_suffix('.png').relative_to(knn_csv.parents[1])})"]
 
 
+def _document(sections: list[str], params: dict) -> str:
+    """The report's sections, then the params every figure comes from."""
+    listing = "```yaml\n" + yaml.safe_dump(params, sort_keys=False, default_flow_style=None).strip() + "\n```"
+    return "\n\n".join([*sections, "## Params", listing]) + "\n"
+
+
+RECORDED_COLUMNS = ("n_queries", "recall1_5m", "recall1_10m", "recall1_25m", "success_2m", "med_m",
+                    "median_m", "p95_m", "first_fix_m")
+
+
+def recorded_report(metrics: dict, params: dict) -> str:
+    """The report of drives read from a recorded dataset (``data.source: kitti``): no streets,
+    so no street accuracy and no Tables II–III; the place-recognition figures of every mode."""
+    k = params["data"]["kitti"]
+    one = k["map"] == k["query"]
+    protocol = (f"one sequence, `{k['map']}`: its first frames the database, its later revisits the "
+                f"queries (at least {k['revisit_gap_s']} s after the database, a database frame within "
+                f"{k['revisit_m']} m)" if one else
+                f"database: sequence `{k['map']}`; queries: sequence `{k['query']}`")
+    rows = [{"protocol": pr, "mode": mode, **{c: v[c] for c in RECORDED_COLUMNS if c in v}}
+            for pr, modes in metrics.items() for mode, v in modes.items()]
+    sections = [
+        "# streetloc report: recorded drives",
+        f"Drives read from the KITTI dataset under `{k['root']}` (`data.source: kitti`). "
+        f"{protocol[0].upper() + protocol[1:]}. "
+        "The data has no streets: the figures are those that need none. Recall@1 within N m: the "
+        "top-1 database frame lies within N m of the query's true position; MED: the mean error of "
+        "the estimate (eq. 10); success: the share of estimates within 2 m; first fix: metres driven "
+        "before the tracked estimate holds.",
+        "## Place recognition and localization",
+        _md_table(pd.DataFrame(rows).fillna("")),  # "": a figure the mode does not have
+        "## Figures",
+        "![LiDAR views](images/lidar_views.png)",
+        "![Error CDF](evaluate/error_cdf.png)",
+        "![Drives](simulate/drives.png)",
+    ]
+    return _document(sections, params)
+
+
 def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
                  robustness_path: Path | None = None, knn_csv: Path | None = None) -> str:
     for path in (metrics_path, per_street_path, params_path):
         if not path.is_file():
             raise InputError(f"{path}: missing (run the evaluate stage first)")
     metrics = json.loads(metrics_path.read_text())
-    per_street = pd.read_csv(per_street_path)
     params = yaml.safe_load(params_path.read_text())
+    if params.get("data", {}).get("source", "simulate") != "simulate":
+        return recorded_report(metrics, params)
+    per_street = pd.read_csv(per_street_path)
     d = metrics["drives"]
     table3 = pd.DataFrame(
         [dict(zip(["Data", "Algorithms", "Accuracy", "Mean error", "MSE", "Amount of data"], row))
@@ -225,10 +266,8 @@ def build_report(metrics_path: Path, per_street_path: Path, params_path: Path,
         "![Estimated against true positions](evaluate/trajectories.png)",
         "![City and drives](simulate/city_map.png)",
         "![Conditions](simulate/conditions.png)",
-        "## Params",
-        "```yaml\n" + yaml.safe_dump(params, sort_keys=False, default_flow_style=None).strip() + "\n```",
     ]
-    return "\n\n".join(sections) + "\n"
+    return _document(sections, params)
 
 
 def run_report_stage(metrics_path: Path, per_street_path: Path, params_path: Path, robustness_path: Path,

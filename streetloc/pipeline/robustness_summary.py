@@ -33,7 +33,8 @@ def _read_json(path: Path) -> dict:
 
 def robustness_headline(data: dict, modes: tuple[str, ...] = HEADLINE_MODES) -> dict:
     """Per headline mode, single frame and tracked: the worst and the mean street accuracy over
-    the variants of a robustness summary (``{variant: {mode: metrics}}``, ``clear`` left out)."""
+    the variants of a robustness summary (``{variant: {mode: metrics}}``, ``clear`` left out;
+    none without variants)."""
     variants = [v for v in data if v != "clear"]
     out = {}
     for mode in [m for base in modes for m in (base, f"{base}@tracked")]:
@@ -89,7 +90,9 @@ def run_robustness_summary(variants: tuple[str, ...], k: int, metrics_path: Path
     with atomic_dir(plots_dir) as tmp:
         modes = list(data["clear"])
         for mode in modes:
-            rows = [{"variant": v, "street_accuracy": m[mode]["street_accuracy"], "med_m": m[mode]["med_m"]}
-                    for v, m in data.items()]
+            # (no street accuracy where the data has no streets)
+            rows = [{"variant": v, **{key: m[mode][key] for key in ("street_accuracy", "med_m")
+                                      if key in m[mode]}} for v, m in data.items()]
             atomic_write_text(tmp / f"{mode}.csv", pd.DataFrame(rows).to_csv(index=False))
-        robustness_figure(data, tmp / "robustness.png")
+        if names:  # no variants (a recorded source): nothing to draw
+            robustness_figure(data, tmp / "robustness.png")

@@ -1,5 +1,7 @@
 """The ``simulate`` stage: the ``map`` and ``query`` drives recorded (:mod:`streetloc.sim.recording`)
-and their figures (the city map, one panel per street, the conditions)."""
+and their figures (the city map, one panel per street, the conditions); with ``data.source:
+kitti`` the same drives read from a recorded KITTI dataset in place of the simulator
+(:mod:`streetloc.datasets.kitti_source`)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from streetloc.config.params import ExecutorParams, SimulationParams
+from streetloc.config.params import DataParams, ExecutorParams, SimulationParams
 from streetloc.core.executor import open_executor
 from streetloc.core.io import atomic_write_text, to_json
 from streetloc.sim.recording import DRIVES, capture_conditions, simulate
@@ -52,3 +54,23 @@ def run_simulate_stage(params: SimulationParams, raw_dir: Path, reports_dir: Pat
         with atomic_dir(reports_dir) as tmp_reports:
             metrics = simulate_reports(params, tmp_raw, tmp_reports)
             atomic_write_text(metrics_path, to_json(metrics))
+
+
+def run_kitti_stage(data: DataParams, raw_dir: Path, reports_dir: Path, metrics_path: Path) -> None:
+    """What the ``simulate`` stage writes, read from the KITTI dataset of ``data.kitti``."""
+    from streetloc.core.io import atomic_dir
+    from streetloc.datasets.kitti_source import kitti_reports, read_kitti_drives
+
+    tables = read_kitti_drives(data.kitti, raw_dir)
+    with atomic_dir(reports_dir) as tmp_reports:
+        metrics = kitti_reports(tables, tmp_reports)
+        atomic_write_text(metrics_path, to_json(metrics))
+
+
+def run_source_stage(data: DataParams, params: SimulationParams, raw_dir: Path, reports_dir: Path,
+                     metrics_path: Path, executor: ExecutorParams | None = None) -> None:
+    """The drives from ``data.source``: simulated, or read from a recorded dataset."""
+    if data.source == "kitti":
+        run_kitti_stage(data, raw_dir, reports_dir, metrics_path)
+    else:
+        run_simulate_stage(params, raw_dir, reports_dir, metrics_path, executor)

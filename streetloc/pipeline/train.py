@@ -14,11 +14,12 @@ import pandas as pd
 
 from streetloc.cnn.network import save_model
 from streetloc.cnn.training import SOURCES, TABLE1_DIR, model_path, train_source
-from streetloc.config.params import ExecutorParams, TrainParams, params_to_dict
+from streetloc.config.params import ExecutorParams, ImagesParams, TrainParams, params_to_dict
 from streetloc.core.executor import open_executor
 from streetloc.core.io import atomic_dir, atomic_write_text
 from streetloc.core.protocols import PROTOCOLS, labels_for, protocol_frames
 from streetloc.imaging.image_files import read_index
+from streetloc.imaging.kinds import drive_kinds
 
 log = logging.getLogger(__name__)
 
@@ -53,9 +54,11 @@ def _train_task(task: _TrainTask) -> str:
 
 
 def run_train_stage(p: TrainParams, images_dir: Path, models_dir: Path, curves_dir: Path,
-                    executor: ExecutorParams | None = None) -> None:
-    """Every CNN under ``models_dir / table1``, on ``executor`` (None: local processes, here one
-    after another)."""
+                    executor: ExecutorParams | None = None,
+                    sensors: tuple[str, ...] = ("lidar", "camera")) -> None:
+    """Every CNN of an image source that drives recorded with ``sensors`` have, under
+    ``models_dir / table1``, on ``executor`` (None: local processes, here one after another)."""
+    sources = tuple(s for s in SOURCES if s in drive_kinds("map", ImagesParams(), sensors))
     with open_executor(executor) as ex:
         map_index, query_index = read_index(images_dir, "map"), read_index(images_dir, "query")
         with atomic_dir(models_dir / TABLE1_DIR) as tmp_models, atomic_dir(curves_dir) as tmp_curves:
@@ -68,7 +71,7 @@ def run_train_stage(p: TrainParams, images_dir: Path, models_dir: Path, curves_d
                 classes = sorted(set(labels))
                 y = np.searchsorted(classes, labels)
                 tasks += [_TrainTask(p, protocol, source, images_dir / db_drive, db, y, classes, tmp_models,
-                                     tmp_curves) for source in SOURCES]
+                                     tmp_curves) for source in sources]
             workers = 1 if ex.client is None else len(tasks)  # local: serial; a cluster: as it allows
             for line in ex.map(_train_task, tasks, workers, "train", unit="CNN"):
                 log.info("%s", line)

@@ -64,6 +64,22 @@ def query_sensor(name: str) -> str:
     return kind_sensor(mode.query)
 
 
+def mode_sensors(name: str) -> set[str]:
+    """The sensors a mode reads of the database and the query drives (none for the oracle)."""
+    mode = MODES[name]
+    if mode.kind == "icp":
+        return mode_sensors(mode.refines) | {query_sensor(name)}
+    kinds = (mode.source, mode.database, mode.query, mode.thinned)
+    return {kind_sensor(k) for k in kinds if k is not None} | (
+        {"lidar"} if mode.kind == "scancontext" else set())
+
+
+def modes_for_sensors(sensors: tuple[str, ...]) -> tuple[str, ...]:
+    """The modes (in :data:`MODES` order) that drives recorded with ``sensors`` can run: all of
+    them with a LiDAR and a camera, the LiDAR ones (and the oracle) with a LiDAR alone."""
+    return tuple(name for name in MODES if mode_sensors(name) <= set(sensors))
+
+
 def read_mode_listing(path: Path, stage: str) -> list[str]:
     """The JSON list of modes a stage writes beside its per-mode files, in the order it ran
     them (an InputError naming the file when it is missing, not JSON or not such a list)."""

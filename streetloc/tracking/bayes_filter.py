@@ -12,8 +12,10 @@ at the map drive's spacing, so the motion model is a shift along the street:
   the map drive's order of frames, a turned-round view that far against it. The belief
   is shifted by that many frame spacings (fractional shifts split between neighbours)
   and blurred by a Gaussian of ``motion_sigma_m + motion_sigma_per_m · |forward|``
-  (odometry and along-track uncertainty), per street; mass carried past a street's end
-  is lost. Then ``kidnap_probability`` of the mass is spread uniformly over all views, so
+  (odometry and along-track uncertainty), per run of the map (a street; a gap in the
+  map drive, a step over :data:`RUN_GAP_FACTOR` times the street's median spacing, also ends
+  one: a recorded map has no streets but may have gaps); mass carried past a run's end is
+  lost. Then ``kidnap_probability`` of the mass is spread uniformly over all views, so
   that a filter that is wrong, or a robot that is carried off, recovers.
 * **Observation update**: the mode's K nearest database views and their feature
   distances for this frame (saved by ``localize``). The distances are normalised within
@@ -57,6 +59,11 @@ class TrackSpec:
     icp_threads: int = 1
 
 
+# A step between consecutive map frames over this many times the run's median spacing is a
+# gap: the run ends there (none in a simulated street, whose frames lie at a fixed spacing).
+RUN_GAP_FACTOR = 3.0
+
+
 @dataclass(frozen=True)
 class MapViews:
     """The filter's states: view ``v = turned · n + i`` is map frame ``i`` (row order of the
@@ -66,7 +73,7 @@ class MapViews:
     xy: np.ndarray  # (n, 2)
     yaw: np.ndarray  # (n,)
     street: np.ndarray  # (n,)
-    runs: tuple[tuple[int, int, float], ...]  # (first row, end row, frame spacing m) per street run
+    runs: tuple[tuple[int, int, float], ...]  # (first row, end row, frame spacing m) per run
 
     @property
     def n(self) -> int:
@@ -82,7 +89,10 @@ class MapViews:
         runs = []
         for a, b in zip(bounds[:-1], bounds[1:]):
             steps = np.abs(np.diff(s[a:b]))
-            runs.append((int(a), int(b), float(np.median(steps)) if len(steps) else 1.0))
+            spacing = float(np.median(steps)) if len(steps) else 1.0
+            gaps = a + 1 + np.flatnonzero(steps > RUN_GAP_FACTOR * spacing)
+            pieces = np.concatenate([[a], gaps, [b]]).astype(int)
+            runs += [(int(p), int(q), spacing) for p, q in zip(pieces[:-1], pieces[1:])]
         return cls(poses["frame"].to_numpy(), poses[["x", "y"]].to_numpy(dtype=float),
                    poses["yaw"].to_numpy(dtype=float), street, tuple(runs))
 

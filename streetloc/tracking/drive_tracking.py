@@ -55,6 +55,11 @@ def read_neighbours(path: Path, query_frames: np.ndarray, map_frames: np.ndarray
     return z["views"], z["distances"]
 
 
+def has_odometry(query_poses: pd.DataFrame) -> bool:
+    """Whether a drive's poses have any odometry column (all of them are then required)."""
+    return any(c in query_poses.columns for c in ODOMETRY_COLUMNS[1:])
+
+
 def query_odometry(query_poses: pd.DataFrame, frames: np.ndarray, path: Path | str = "poses.csv"
                    ) -> pd.DataFrame:
     """The query frames' segment and odometry columns, in ``frames`` order."""
