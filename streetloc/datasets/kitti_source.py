@@ -115,17 +115,17 @@ def read_kitti_drives(k: KittiParams, raw_dir: Path) -> dict[str, pd.DataFrame]:
                          "odometry benchmark)")
     sensors = kitti_sensors(k)
     t_base_velo = base_to_lidar(sensors)
-    seqs = {d: read_kitti_sequence(sequences / name) for d, name in (("map", k.map), ("query", k.query))}
-    picked: dict[str, tuple] = {}
-    for seq in seqs.values():
+    read: dict[str, tuple] = {}  # per sequence (one for both drives in the revisit split)
+    for name in dict.fromkeys((k.map, k.query)):
+        seq = read_kitti_sequence(sequences / name)
         if seq.camera_poses is None:
             raise InputError(f"{seq.root / 'poses.txt'}: missing (the ground truth the evaluation "
                              "scores against)")
-    one = k.map == k.query
-    for drive, seq in seqs.items():
         poses = base_pose_rows(seq.lidar_poses() @ np.linalg.inv(t_base_velo))
         segments = seq.segments if seq.segments is not None else np.zeros(len(seq.scans), np.int64)
-        picked[drive] = (seq, poses, segments)
+        read[name] = (seq, poses, segments)
+    picked = {"map": read[k.map], "query": read[k.query]}
+    one = k.map == k.query
     seq, poses, segments = picked["map"]
     xy = poses[["x", "y"]].to_numpy()
     n_map = (k.map_frames or len(seq.scans) // 2) if one else len(seq.scans)
