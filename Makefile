@@ -9,7 +9,7 @@ export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup run test lint bench clean
+.PHONY: setup run test lint bench scale clean
 
 setup: $(STAMP)
 
@@ -33,6 +33,9 @@ lint: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_simulate.py
+
+scale: setup
+	$(BIN)/dvc repro scale/dvc.yaml
 
 clean:
 	rm -rf $(VENV)

@@ -1,15 +1,15 @@
 """Peak memory and time of the ``lidar`` mode's localization with ``localize.low_memory`` off
 and on (prints figures; not a test).
 
-On a work directory that ``benchmarks/scale_study.py --work DIR`` kept (its ``raw``,
-``images`` and ``models_street``), each configuration in its own child process, taken in
+On a city of the city-size study (``scale/dvc.yaml``; ``dvc checkout`` brings its ``data/raw``,
+``data/images`` and ``models``), each configuration in its own child process, taken in
 turn ``--repeats`` times: ``localize.localize_all`` for ``lidar`` (the CNN features of the
 database's views and of the queries, the PCA, the brute-force search), and the process's
 peak RSS (``ru_maxrss``) and wall time, medians. The outputs are the same in both
 configurations (only where freed memory goes differs); the digest of the per-query table
 shows it.
 
-    python benchmarks/bench_memory.py --work /tmp/scale_work/streets10_500m [--repeats 3]
+    python benchmarks/bench_memory.py --work scale/cities/streets10 [--repeats 3]
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ work, low = Path(sys.argv[1]), sys.argv[2] == "on"
 p = params_from_dict(yaml.safe_load((work / "params.yaml").read_text()))
 set_deterministic(p.train.seed, p.train.threads)
 lp = p.localize.model_copy(update={"low_memory": low})
-raw, images = work / "raw", work / "images"
+raw, images = work / "data" / "raw", work / "data" / "images"
 map_index, query_index = read_index(images, "map"), read_index(images, "query")
 tp = p.train
 db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_index, tp.split_train_fraction,
@@ -45,7 +45,7 @@ db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_inde
 sensors = json.loads((raw / "map" / "sensors.json").read_text())
 t = time.perf_counter()
 table = localize_all(DriveFrames(db, raw / db_drive, images / db_drive),
-                     DriveFrames(queries, raw / q_drive, images / q_drive), work / "models_street", "drives",
+                     DriveFrames(queries, raw / q_drive, images / q_drive), work / "models", "drives",
                      lp, sensors, modes=("lidar",))["lidar"]
 wall = time.perf_counter() - t
 digest = hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()[:12]
@@ -56,7 +56,8 @@ print(json.dumps({"wall_s": wall, "peak_mib": resource.getrusage(resource.RUSAGE
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--work", type=Path, required=True, help="a scale-study work directory of one city size")
+    ap.add_argument("--work", type=Path, required=True,
+                    help="a city of the study, e.g. scale/cities/streets10")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     runs: dict[str, list[dict]] = {"off": [], "on": []}

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 
@@ -68,11 +69,18 @@ def committed_output_stages(stages) -> list[str]:
     return [s.addressing for s in stages if s.cmd and s.outs and not any(o.use_cache for o in s.outs)]
 
 
+def pipeline_stages(stages, repo_root: str = ".") -> list:
+    """The default pipeline's stages (``dvc.yaml`` at the root): not the city-size study's
+    (``scale/dvc.yaml``), which ``dvc repro`` does not run and whose inputs a fresh clone lacks."""
+    root = os.path.abspath(os.path.join(repo_root, "dvc.yaml"))
+    return [s for s in stages if os.path.abspath(s.dvcfile.path) == root]
+
+
 def rerun_committed_stages() -> None:
     from dvc.repo import Repo
 
     with Repo() as repo:
-        names = committed_output_stages(repo.index.stages)
+        names = committed_output_stages(pipeline_stages(repo.index.stages))
     print(f"re-executing the {len(names)} stages with committed outputs: {' '.join(names)}", flush=True)
     subprocess.run(["dvc", "repro", "--force", "--single-item", *names], check=True)
 

@@ -44,6 +44,11 @@ def test_the_committed_pipeline_has_its_skipped_stages_named():
     from dvc.repo import Repo
 
     with Repo(str(ROOT)) as repo:
-        names = check.committed_output_stages(repo.index.stages)
+        names = check.committed_output_stages(check.pipeline_stages(repo.index.stages, str(ROOT)))
+        study = [s.addressing for s in repo.index.stages if s not in check.pipeline_stages(repo.index.stages,
+                                                                                          str(ROOT))]
     assert {"track", "evaluate", "robustness_summary", "report"} <= set(names)
     assert not {"simulate", "images", "train", "localize"} & set(names)
+    # The city-size study (scale/dvc.yaml) is not re-run: its cities' inputs are DVC-cached.
+    assert study and all(name.startswith("scale/dvc.yaml:") for name in study)
+    assert not any(name.startswith("scale/") for name in names)

@@ -7,12 +7,10 @@ for every stage."""
 
 from __future__ import annotations
 
-import ast
-from pathlib import Path
-
 import pytest
 import yaml
 
+from scripts.stage_closure import imported_closure
 from tests.conftest import ROOT
 
 STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
@@ -26,43 +24,6 @@ def stage_body(stage: str) -> dict:
 
 def stage_script(stage: str) -> str:
     return next(word for word in stage_body(stage)["cmd"].split() if word.endswith(".py"))
-
-
-def _module_files(name: str) -> set[str]:
-    """The files importing dotted ``name`` runs: the module (or package ``__init__``) and the
-    ``__init__.py`` of every package above it."""
-    parts = name.split(".")
-    out = {"/".join(parts[:i]) + "/__init__.py" for i in range(1, len(parts))}
-    leaf = "/".join(parts)
-    for candidate in (f"{leaf}.py", f"{leaf}/__init__.py"):
-        if (ROOT / candidate).is_file():
-            return out | {candidate}
-    return set()
-
-
-def _imports(path: Path) -> set[str]:
-    """The streetloc modules a file imports anywhere in it, as repo-relative paths."""
-    out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        names: list[str] = []
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "streetloc":
-            # `from pkg import mod` imports the submodule pkg.mod; `from mod import name`, mod
-            names = [f"{node.module}.{a.name}" if _module_files(f"{node.module}.{a.name}") else node.module
-                     for a in node.names]
-        elif isinstance(node, ast.Import):
-            names = [a.name for a in node.names if a.name.split(".")[0] == "streetloc"]
-        for n in names:
-            out |= _module_files(n)
-    return out
-
-
-def imported_closure(script: str) -> set[str]:
-    seen, todo = {"streetloc/__init__.py"}, [script]
-    while todo:
-        for module in _imports(ROOT / todo.pop()) - seen:
-            seen.add(module)
-            todo.append(module)
-    return seen
 
 
 @pytest.mark.parametrize("stage", sorted(STAGES))

@@ -34,11 +34,13 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory) -> Path:
-    """The project's tracked and unignored files in a fresh git repo, with the smoke params."""
+    """The project's tracked and unignored files in a fresh git repo, with the smoke params;
+    without the city-size study (``scale/``, tests/test_scale.py), whose stages `dvc status`
+    would otherwise list beside the pipeline's."""
     dst = tmp_path_factory.mktemp("clone")
     files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
                            cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
-    for rel in filter(None, files):
+    for rel in filter(lambda r: r and not r.startswith("scale/"), files):
         if (ROOT / rel).is_file():
             (dst / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / rel, dst / rel)

@@ -1,0 +1,108 @@
+"""Re-ranking a mode's nearest views by ICP, measured before it is a mode (prints JSON; not a
+test).
+
+On one city's outputs of the city-size study (``scale/cities/<city>/``, after ``dvc checkout``)
+or of the pipeline (``.``): the ``drives`` protocol's K-NN candidates of a mode
+(``data/matches/drives_<mode>.npz``), and the map and query scans. Each query's scan is
+registered by the pipeline's point-to-plane ICP (``streetloc.icp.query_icp.register_at_matches``,
+the ``lidar_icp`` settings) against each of its first N distinct candidate map frames, and the
+candidate whose registration is accepted with the highest fitness is kept (none accepted: the
+first candidate, as the mode itself answers). Printed per N: Recall@1 within 5 and 10 m of that
+candidate's map frame (the retrieval figure, as ``reports/metrics.json``'s), the mean error of
+the registered pose, and the share of queries whose true place (a candidate within 5 m) is among
+the first N (the most re-ranking can find):
+
+    python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode lidar_retrieval --depths 1,3,5,10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from streetloc.config.params import load_params
+from streetloc.core.io import read_npz
+from streetloc.core.protocols import DriveFrames, protocol_frames
+from streetloc.icp.query_icp import register_at_matches
+from streetloc.icp.registration import LIDAR_ICP
+from streetloc.imaging.image_files import read_index
+
+
+def distinct_candidates(matches: dict, depth: int) -> tuple[np.ndarray, np.ndarray]:
+    """(map frames, turned) of each query's first ``depth`` distinct (frame, turned) candidates
+    (the turned-round and fog-thinned views of one frame are one candidate); a query with fewer
+    repeats its last."""
+    frames, turned = matches["row_frame"][matches["idx"]], matches["row_turned"][matches["idx"]]
+    out_f = np.empty((len(frames), depth), np.int64)
+    out_t = np.empty((len(frames), depth), bool)
+    for q in range(len(frames)):
+        seen: list[tuple[int, bool]] = []
+        for f, t in zip(frames[q], turned[q]):
+            if (int(f), bool(t)) not in seen:
+                seen.append((int(f), bool(t)))
+            if len(seen) == depth:
+                break
+        seen += [seen[-1]] * (depth - len(seen))
+        out_f[q], out_t[q] = [s[0] for s in seen], [s[1] for s in seen]
+    return out_f, out_t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--city", type=Path, default=Path("."), help="a city's directory (params.yaml, data/)")
+    ap.add_argument("--mode", default="lidar_retrieval")
+    ap.add_argument("--depths", default="1,3,5,10", help="candidates re-ranked, comma-separated")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    args = ap.parse_args()
+    depths = sorted(int(d) for d in args.depths.split(","))
+    p = load_params(args.city / "params.yaml")
+    raw, images = args.city / "data" / "raw", args.city / "data" / "images"
+    db, db_drive, queries, q_drive = protocol_frames("drives", read_index(images, "map"), read_index(images, "query"),
+                                                     p.train.split_train_fraction, p.train.split_seed)
+    sensors = json.loads((raw / "map" / "sensors.json").read_text())
+    matches = read_npz(args.city / "data" / "matches" / f"drives_{args.mode}.npz", f"{args.mode} matches")
+    cand_f, cand_t = distinct_candidates(matches, depths[-1])
+    q_frames = matches["query_frame"]
+    q_xy = np.column_stack([matches["query_x"], matches["query_y"]])
+    map_xy = db.set_index("frame").loc[:, ["x", "y"]]
+    cand_xy = map_xy.loc[cand_f.ravel()].to_numpy().reshape(*cand_f.shape, 2)
+    cand_err = np.linalg.norm(cand_xy - q_xy[:, None, :], axis=2)  # (q, depth): each candidate's distance
+    database, query = DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive)
+    fitness = np.zeros(cand_f.shape)
+    pose_xy = np.full((*cand_f.shape, 2), np.nan)
+    t0 = time.perf_counter()
+    for j in range(depths[-1]):
+        reg = register_at_matches(q_frames, cand_f[:, j], cand_t[:, j], database, query, LIDAR_ICP,
+                                  sensors=sensors, threads=args.threads)
+        accepted = reg["accepted"].astype(bool)
+        fitness[:, j] = np.where(accepted, reg["fitness"], -1.0)
+        pose_xy[accepted, j] = np.column_stack([reg["x"], reg["y"]])[accepted]
+    icp_s = time.perf_counter() - t0
+    out = {"city": str(args.city), "mode": args.mode, "queries": int(len(q_frames)),
+           "icp_seconds_per_query_and_candidate": round(icp_s / (len(q_frames) * depths[-1]), 4), "depths": {}}
+    rows = np.arange(len(q_frames))
+    for n in depths:
+        best = np.argmax(fitness[:, :n], axis=1)
+        best = np.where(fitness[rows, best] < 0, 0, best)  # none accepted: the mode's own top-1
+        err = cand_err[rows, best]
+        reg_err = np.linalg.norm(pose_xy[rows, best] - q_xy, axis=1)
+        out["depths"][n] = {"recall1_5m": round(float(np.mean(err <= 5.0)), 6),
+                            "recall1_10m": round(float(np.mean(err <= 10.0)), 6),
+                            "registered_share": round(float(np.mean(np.isfinite(reg_err))), 6),
+                            "registered_med_m": round(float(np.nanmean(reg_err)), 4),
+                            "true_place_among_first_n": round(float(np.mean((cand_err[:, :n] <= 5.0).any(axis=1))),
+                                                              6)}
+    text = json.dumps(out, indent=2)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
