@@ -4,8 +4,9 @@ test).
 On one city's outputs of the city-size study (``scale/cities/<city>/``, after ``dvc checkout``)
 or of the pipeline (``.``): the ``drives`` protocol's K-NN candidates of a mode
 (``data/matches/drives_<mode>.npz``), and the map and query scans. Each query's scan is
-registered by the pipeline's point-to-plane ICP (``streetloc.icp.query_icp.register_at_matches``,
-the ``lidar_icp`` settings) against each of its first N distinct candidate map frames, and the
+registered by the pipeline's point-to-plane ICP (``streetloc.icp.query_icp.register_at_matches``:
+the query's LiDAR scan with ``lidar_icp``'s settings, or with ``--cloud depth`` its camera's depth
+cloud with ``depth25d_icp``'s) against each of its first N distinct candidate map frames, and the
 candidate whose registration is accepted with the highest fitness is kept (none accepted: the
 first candidate, as the mode itself answers). Printed per N: Recall@1 within 5 and 10 m of that
 candidate's map frame (the retrieval figure, as ``reports/metrics.json``'s), the mean error of
@@ -13,6 +14,7 @@ the registered pose, and the share of queries whose true place (a candidate with
 the first N (the most re-ranking can find):
 
     python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode lidar_retrieval --depths 1,3,5,10
+    python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode depth25d --cloud depth
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from streetloc.config.params import load_params
 from streetloc.core.io import read_npz
 from streetloc.core.protocols import DriveFrames, protocol_frames
 from streetloc.icp.query_icp import register_at_matches
-from streetloc.icp.registration import LIDAR_ICP
+from streetloc.icp.registration import icp_spec
 from streetloc.imaging.image_files import read_index
 
 
@@ -55,6 +57,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--city", type=Path, default=Path("."), help="a city's directory (params.yaml, data/)")
     ap.add_argument("--mode", default="lidar_retrieval")
+    ap.add_argument("--cloud", choices=("lidar", "depth"), default="lidar", help="the query cloud registered")
     ap.add_argument("--depths", default="1,3,5,10", help="candidates re-ranked, comma-separated")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
@@ -62,7 +65,8 @@ def main() -> None:
     depths = sorted(int(d) for d in args.depths.split(","))
     p = load_params(args.city / "params.yaml")
     raw, images = args.city / "data" / "raw", args.city / "data" / "images"
-    db, db_drive, queries, q_drive = protocol_frames("drives", read_index(images, "map"), read_index(images, "query"),
+    map_index, query_index = read_index(images, "map"), read_index(images, "query")
+    db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_index,
                                                      p.train.split_train_fraction, p.train.split_seed)
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     matches = read_npz(args.city / "data" / "matches" / f"drives_{args.mode}.npz", f"{args.mode} matches")
@@ -77,26 +81,27 @@ def main() -> None:
     pose_xy = np.full((*cand_f.shape, 2), np.nan)
     t0 = time.perf_counter()
     for j in range(depths[-1]):
-        reg = register_at_matches(q_frames, cand_f[:, j], cand_t[:, j], database, query, LIDAR_ICP,
-                                  sensors=sensors, threads=args.threads)
+        reg = register_at_matches(q_frames, cand_f[:, j], cand_t[:, j], database, query, icp_spec(args.cloud),
+                                  cloud=args.cloud, sensors=sensors, threads=args.threads)
         accepted = reg["accepted"].astype(bool)
         fitness[:, j] = np.where(accepted, reg["fitness"], -1.0)
         pose_xy[accepted, j] = np.column_stack([reg["x"], reg["y"]])[accepted]
     icp_s = time.perf_counter() - t0
-    out = {"city": str(args.city), "mode": args.mode, "queries": int(len(q_frames)),
-           "icp_seconds_per_query_and_candidate": round(icp_s / (len(q_frames) * depths[-1]), 4), "depths": {}}
+    out = {"city": str(args.city), "mode": args.mode, "cloud": args.cloud, "queries": int(len(q_frames)),
+           "icp_seconds_per_query_and_candidate": round(icp_s / (len(q_frames) * depths[-1]), 4),
+           "depths": {}}
     rows = np.arange(len(q_frames))
     for n in depths:
         best = np.argmax(fitness[:, :n], axis=1)
         best = np.where(fitness[rows, best] < 0, 0, best)  # none accepted: the mode's own top-1
         err = cand_err[rows, best]
         reg_err = np.linalg.norm(pose_xy[rows, best] - q_xy, axis=1)
+        found = (cand_err[:, :n] <= 5.0).any(axis=1)
         out["depths"][n] = {"recall1_5m": round(float(np.mean(err <= 5.0)), 6),
                             "recall1_10m": round(float(np.mean(err <= 10.0)), 6),
                             "registered_share": round(float(np.mean(np.isfinite(reg_err))), 6),
                             "registered_med_m": round(float(np.nanmean(reg_err)), 4),
-                            "true_place_among_first_n": round(float(np.mean((cand_err[:, :n] <= 5.0).any(axis=1))),
-                                                              6)}
+                            "true_place_among_first_n": round(float(np.mean(found)), 6)}
     text = json.dumps(out, indent=2)
     print(text)
     if args.out:

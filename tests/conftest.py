@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,6 +15,16 @@ from streetloc.config.params import Params, load_params
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE_PARAMS = ROOT / "tests" / "smoke.params.yaml"
+
+
+def run_ok(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    """Run a command (the venv's ``dvc`` first on PATH) in ``cwd``; fail the test, with the
+    end of its output, unless it exits 0."""
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
 
 
 def params_with(key: str, value) -> dict:

@@ -19,17 +19,12 @@ import yaml
 
 from streetloc.core.io import read_pcd_with_intensity
 from streetloc.core.protocols import DriveFrames
-from tests.conftest import ROOT, SMOKE_PARAMS
+from tests.conftest import ROOT, SMOKE_PARAMS, run_ok
 
 pytestmark = pytest.mark.slow
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-           "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
-    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    return proc
+_run = run_ok
 
 
 @pytest.fixture(scope="module")

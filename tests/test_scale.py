@@ -5,7 +5,6 @@ whose every output must equal the pipeline's own on the same params."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -20,7 +19,7 @@ from streetloc.scale.collect import city_figures, database_rows
 from streetloc.scale.config import scale_params_from_dict
 from streetloc.scale.measure import measure_command
 from streetloc.scale.summary import plot_study, read_cities, study_document, study_markdown
-from tests.conftest import ROOT, SMOKE_PARAMS
+from tests.conftest import ROOT, SMOKE_PARAMS, run_ok
 
 SMOKE_CITY = {"streets": 2, "size_m": 40.0}  # the smoke params' own city (tests/smoke.params.yaml)
 
@@ -161,12 +160,7 @@ def test_the_measuring_wrapper_reports_the_largest_worker_and_passes_the_exit_st
     assert measured["peak_rss_mib"] >= 300 and measured["wall_s"] > 0
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-           "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
-    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    return proc
+_run = run_ok
 
 
 @pytest.mark.slow
