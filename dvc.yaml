@@ -214,6 +214,7 @@ stages:
     - streetloc/place/localizer.py
     - streetloc/place/matches.py
     - streetloc/place/modes.py
+    - streetloc/place/rerank.py
     - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
     - streetloc/sensor_models/__init__.py
@@ -323,6 +324,7 @@ stages:
     - streetloc/place/localizer.py
     - streetloc/place/matches.py
     - streetloc/place/modes.py
+    - streetloc/place/rerank.py
     - streetloc/place/result_tables.py
     - streetloc/place/scancontext.py
     - streetloc/sensor_models/__init__.py
@@ -506,6 +508,7 @@ stages:
       - streetloc/place/localizer.py
       - streetloc/place/matches.py
       - streetloc/place/modes.py
+      - streetloc/place/rerank.py
       - streetloc/place/result_tables.py
       - streetloc/place/scancontext.py
       - streetloc/sensor_models/__init__.py

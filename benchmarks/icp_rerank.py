@@ -1,5 +1,6 @@
-"""Re-ranking a mode's nearest views by ICP, measured before it is a mode (prints JSON; not a
-test).
+"""Re-ranking a mode's nearest views by ICP, over the number of candidates re-ranked (prints
+JSON; not a test). The ``lidar_retrieval_rerank`` and ``depth25d_rerank`` modes are one point
+of this curve (5 candidates: ``streetloc.place.modes``).
 
 On one city's outputs of the city-size study (``scale/cities/<city>/``, after ``dvc checkout``)
 or of the pipeline (``.``): the ``drives`` protocol's K-NN candidates of a mode
@@ -32,25 +33,7 @@ from streetloc.core.protocols import DriveFrames, protocol_frames
 from streetloc.icp.query_icp import register_at_matches
 from streetloc.icp.registration import icp_spec
 from streetloc.imaging.image_files import read_index
-
-
-def distinct_candidates(matches: dict, depth: int) -> tuple[np.ndarray, np.ndarray]:
-    """(map frames, turned) of each query's first ``depth`` distinct (frame, turned) candidates
-    (the turned-round and fog-thinned views of one frame are one candidate); a query with fewer
-    repeats its last."""
-    frames, turned = matches["row_frame"][matches["idx"]], matches["row_turned"][matches["idx"]]
-    out_f = np.empty((len(frames), depth), np.int64)
-    out_t = np.empty((len(frames), depth), bool)
-    for q in range(len(frames)):
-        seen: list[tuple[int, bool]] = []
-        for f, t in zip(frames[q], turned[q]):
-            if (int(f), bool(t)) not in seen:
-                seen.append((int(f), bool(t)))
-            if len(seen) == depth:
-                break
-        seen += [seen[-1]] * (depth - len(seen))
-        out_f[q], out_t[q] = [s[0] for s in seen], [s[1] for s in seen]
-    return out_f, out_t
+from streetloc.place.rerank import distinct_candidates
 
 
 def main() -> None:
@@ -70,7 +53,8 @@ def main() -> None:
                                                      p.train.split_train_fraction, p.train.split_seed)
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     matches = read_npz(args.city / "data" / "matches" / f"drives_{args.mode}.npz", f"{args.mode} matches")
-    cand_f, cand_t = distinct_candidates(matches, depths[-1])
+    rows = distinct_candidates(matches, depths[-1])
+    cand_f, cand_t = matches["row_frame"][rows], matches["row_turned"][rows]
     q_frames = matches["query_frame"]
     q_xy = np.column_stack([matches["query_x"], matches["query_y"]])
     map_xy = db.set_index("frame").loc[:, ["x", "y"]]

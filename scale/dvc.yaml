@@ -255,6 +255,7 @@ stages:
       - ../../../streetloc/place/localizer.py
       - ../../../streetloc/place/matches.py
       - ../../../streetloc/place/modes.py
+      - ../../../streetloc/place/rerank.py
       - ../../../streetloc/place/result_tables.py
       - ../../../streetloc/place/scancontext.py
       - ../../../streetloc/sensor_models/__init__.py
@@ -369,6 +370,7 @@ stages:
       - ../../../streetloc/place/localizer.py
       - ../../../streetloc/place/matches.py
       - ../../../streetloc/place/modes.py
+      - ../../../streetloc/place/rerank.py
       - ../../../streetloc/place/result_tables.py
       - ../../../streetloc/place/scancontext.py
       - ../../../streetloc/sensor_models/__init__.py
@@ -480,6 +482,7 @@ stages:
       - ../streetloc/place/localizer.py
       - ../streetloc/place/matches.py
       - ../streetloc/place/modes.py
+      - ../streetloc/place/rerank.py
       - ../streetloc/place/result_tables.py
       - ../streetloc/place/scancontext.py
       - ../streetloc/scale/__init__.py

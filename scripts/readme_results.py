@@ -28,9 +28,11 @@ MODES = (
     ("lidar_icp", "`lidar` refined by point-to-plane ICP"),
     ("lidar_retrieval", "LiDAR map, LiDAR queries, descriptor trained for retrieval"),
     ("lidar_retrieval_icp", "`lidar_retrieval` refined by point-to-plane ICP"),
+    ("lidar_retrieval_rerank", "`lidar_retrieval`'s first 5 places re-ranked by ICP fitness"),
     ("rgbd", "IHS fusion against IHS fusion"),
     ("depth25d", "camera only: depth at the LiDAR's beams against the LiDAR map"),
     ("depth25d_icp", "`depth25d` refined by ICP of the depth cloud"),
+    ("depth25d_rerank", "camera only: `depth25d`'s first 5 places re-ranked by the depth cloud's ICP"),
     ("scancontext", "Scan Context baseline"),
     ("oracle", "nearest map frame to the truth (retrieval floor)"),
 )

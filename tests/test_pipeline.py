@@ -19,6 +19,7 @@ import yaml
 
 from streetloc.core.io import read_pcd_with_intensity
 from streetloc.core.protocols import DriveFrames
+from streetloc.place.modes import MODES
 from tests.conftest import ROOT, SMOKE_PARAMS, run_ok
 
 pytestmark = pytest.mark.slow
@@ -191,8 +192,9 @@ def _tum(path: Path) -> list[list[str]]:
     return [ln.split() for ln in path.read_text().splitlines() if not ln.startswith("#")]
 
 
-ALL_MODES = {"paper", "lidar", "rgbd", "depth25d", "depth25d_dense", "oracle", "pixels", "scancontext",
-             "lidar_icp", "depth25d_icp", "lidar_retrieval", "lidar_retrieval_icp"}
+SWEPT = {"paper", "lidar", "rgbd", "depth25d", "depth25d_dense", "oracle", "pixels", "scancontext",
+         "lidar_icp", "depth25d_icp", "lidar_retrieval", "lidar_retrieval_icp"}
+ALL_MODES = SWEPT | {"lidar_retrieval_rerank", "depth25d_rerank"}
 TRACKED = {"paper", "lidar", "rgbd", "depth25d", "pixels", "scancontext", "lidar_icp", "depth25d_icp",
            "lidar_retrieval", "lidar_retrieval_icp"}
 
@@ -208,7 +210,8 @@ def test_metrics_cover_every_mode_and_protocol(clone: Path):
             assert values["n_queries"] > 0 and 0.0 <= values["street_accuracy"] <= 1.0
     # The oracle is the floor of every retrieval's mean error (ICP refines past it).
     drives = metrics["drives"]
-    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives if "_icp" not in m)
+    assert all(drives[m]["med_m"] >= drives["oracle"]["med_m"] - 1e-6 for m in drives
+               if MODES[m].kind != "icp")
     assert all(metrics["drives_tracked"][m]["n_queries"] == drives[m]["n_queries"] for m in TRACKED)
     report = (clone / "reports" / "report.md").read_text()
     assert "Table III" in report and "98.15 %" in report and "| lidar |" in report.replace("`", "")
@@ -401,12 +404,34 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
     np.testing.assert_allclose(np.linalg.norm(est - ref, axis=1), tracked["error_m"], atol=1e-5)
 
 
+def test_a_reranked_match_is_one_of_its_modes_candidates(clone: Path):
+    """The re-ranking modes answer with one of their base mode's first five distinct views, its
+    registration the ICP mode's where that view is the top-1; ``n_queries`` as the base's."""
+    from streetloc.place.matches import read_matches
+    from streetloc.place.rerank import distinct_candidates
+
+    matches = read_matches(clone / "data" / "matches", "drives_")
+    for name, icp in (("lidar_retrieval_rerank", "lidar_retrieval_icp"), ("depth25d_rerank", "depth25d_icp")):
+        base = MODES[name].refines
+        table = pd.read_csv(clone / "reports" / "queries" / f"drives_{name}.csv")
+        own = pd.read_csv(clone / "reports" / "queries" / f"drives_{icp}.csv")
+        rows = distinct_candidates(matches[base], MODES[name].rerank)
+        ranks = table["rerank_rank"].to_numpy()
+        chosen = rows[np.arange(len(rows)), ranks]
+        np.testing.assert_array_equal(table["top1_frame"], matches[base]["row_frame"][chosen])
+        top = ranks == 0
+        for col in ("pred_x", "pred_y", "pred_yaw", "icp_fitness", "icp_accepted", "top1_frame"):
+            np.testing.assert_array_equal(table[col].to_numpy()[top], own[col].to_numpy()[top], col)
+        assert ((ranks == 0) | (table["icp_accepted"] == 1)).all()  # moved only to an accepted view
+        assert (table["icp_fitness"] >= own["icp_fitness"] - 1e-12)[own["icp_accepted"] == 1].all()
+
+
 def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):
     params = yaml.safe_load((clone / "params.yaml").read_text())
     rob = json.loads((clone / "reports" / "robustness.json").read_text())
     assert list(rob) == ["clear"] + params["robustness"]["variants"]
     for variant, modes in rob.items():
-        assert set(modes) == ALL_MODES | {f"{m}@tracked" for m in TRACKED}
+        assert set(modes) == SWEPT | {f"{m}@tracked" for m in TRACKED}  # re-ranking: single frame only
         assert all(set(v) == METRIC_KEYS | ({"first_fix_m"} if "@" in m else set())
                    for m, v in modes.items()), variant
     # A black camera cannot localize; the LiDAR modes do not care.

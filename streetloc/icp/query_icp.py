@@ -231,9 +231,19 @@ def register_at_matches(query_frames: np.ndarray, top_frames: np.ndarray, top_tu
 def apply_registrations(table: pd.DataFrame, registered: dict[str, np.ndarray], query_yaw: np.ndarray
                         ) -> pd.DataFrame:
     """A mode's per-query table with its accepted registrations (:func:`register_at_matches`)
-    in place of its estimates; a query without one keeps the mode's own (``icp_accepted`` 0)."""
+    in place of its estimates; a query without one keeps the mode's own (``icp_accepted`` 0).
+
+    Registrations that also name the map view they were made at (``frame``, ``turned``, its
+    ``top_x``, ``top_y``, ``street`` and ``rank``: :func:`streetloc.place.rerank.rerank_by_icp`)
+    make that view the top-1 match, and its street the prediction where accepted."""
     out = table.copy()
     keep = registered["accepted"].astype(bool)
+    if "frame" in registered:
+        top_xy = np.column_stack([registered["top_x"], registered["top_y"]])
+        out["pred_street"] = np.where(keep, registered["street"], table["pred_street"].to_numpy())
+        out["top1_frame"] = registered["frame"]
+        out["top1_turned"] = registered["turned"].astype(int)
+        out["top1_true_distance_m"] = np.linalg.norm(top_xy - table[["true_x", "true_y"]].to_numpy(), axis=1)
     xs = np.where(keep, registered["x"], table["pred_x"].to_numpy(np.float64))
     ys = np.where(keep, registered["y"], table["pred_y"].to_numpy(np.float64))
     yaws = np.where(keep, registered["yaw"], table["pred_yaw"].to_numpy(np.float64))
@@ -243,6 +253,8 @@ def apply_registrations(table: pd.DataFrame, registered: dict[str, np.ndarray], 
     out["yaw_error_deg"] = np.degrees(np.abs(wrap_angles(yaws - np.asarray(query_yaw))))
     out["icp_fitness"] = registered["fitness"]
     out["icp_accepted"] = registered["accepted"]
+    if "rank" in registered:
+        out["rerank_rank"] = registered["rank"]
     return out
 
 

@@ -27,7 +27,7 @@ from streetloc.core.io import InputError, atomic_dir
 from streetloc.core.stage_times import log_variant_done
 from streetloc.core.variant_files import VariantRecording
 from streetloc.imaging.frames import make_drive_images
-from streetloc.place.modes import MODES, query_sensor
+from streetloc.place.modes import MODES, SWEPT_MODES, query_sensor
 from streetloc.sensor_models.faults import SENSOR_FILES, fault_recording, same_recording_of, same_trajectory
 from streetloc.sim.recording import simulate
 
@@ -66,7 +66,7 @@ def _record(variant: Params, overrides: dict, clear_raw: Path, out_dir: Path, mo
             unchanged, same_poses = set(SENSOR_FILES) - set(changed), True
         if same_poses:
             unchanged.add("poses")
-        rerun = [m for m in MODES if query_sensor(m) not in unchanged]
+        rerun = [m for m in SWEPT_MODES if query_sensor(m) not in unchanged]
         kinds = tuple(dict.fromkeys(MODES[m].query for m in rerun if MODES[m].query))
         make_drive_images(recording.raw, recording.images, variant.images, kinds, ex)
-        recording.write_modes(rerun, [m for m in MODES if m not in rerun], sorted(unchanged))
+        recording.write_modes(rerun, [m for m in SWEPT_MODES if m not in rerun], sorted(unchanged))

@@ -25,14 +25,18 @@ MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5
              "pixels": "LiDAR 2.5D pixels (56×56, no CNN) → same", "scancontext": "Scan Context on the scans",
              "lidar_icp": "`lidar` + point-to-plane ICP",
              "lidar_retrieval": "LiDAR 2.5D → LiDAR 2.5D, descriptor trained for retrieval",
-             "lidar_retrieval_icp": "`lidar_retrieval` + point-to-plane ICP"}
+             "lidar_retrieval_icp": "`lidar_retrieval` + point-to-plane ICP",
+             "lidar_retrieval_rerank": "`lidar_retrieval`'s first 5 places re-ranked by ICP fitness",
+             "depth25d_rerank": "`depth25d`'s first 5 places re-ranked by the depth cloud's ICP fitness"}
 
 
 ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels",
               "scancontext": "Scan Context (ring key + column shift)",
               "lidar_icp": "CNN + K-NN + ICP (Open3D)", "depth25d_icp": "CNN + K-NN + ICP (Open3D)",
               "lidar_retrieval": "CNN (triplet loss, metres-mined) + K-NN",
-              "lidar_retrieval_icp": "CNN (triplet loss) + K-NN + ICP (Open3D)"}
+              "lidar_retrieval_icp": "CNN (triplet loss) + K-NN + ICP (Open3D)",
+              "lidar_retrieval_rerank": "CNN (triplet loss) + K-NN + ICP re-ranking (Open3D)",
+              "depth25d_rerank": "CNN + K-NN + ICP re-ranking (Open3D)"}
 TRACKED_ALGORITHM = " + Bayes filter on wheel odometry"
 
 

@@ -16,7 +16,7 @@ from streetloc.core.variant_files import VariantRecording, saved_table
 from streetloc.evaluation.plots import robustness_figure
 from streetloc.evaluation.tables import table_metrics
 from streetloc.place.matches import read_matches, vote_all
-from streetloc.place.modes import MODES
+from streetloc.place.modes import SWEPT_MODES
 
 HEADLINE_MODES = ("lidar", "lidar_icp", "lidar_retrieval", "depth25d")
 
@@ -46,25 +46,27 @@ def robustness_headline(data: dict, modes: tuple[str, ...] = HEADLINE_MODES) -> 
 
 
 def variant_metrics(k: int, matches_dir: Path, modes_file: Path, queries_dir: Path) -> dict:
-    """Every mode's single-frame metrics on one variant (the keys of ``metrics.json``'s
-    ``drives``): the modes run again voted with ``k`` from their matches under ``matches_dir``,
-    the others the clear drive's tables (``queries_dir/drives_<mode>.csv``)."""
+    """Every swept mode's single-frame metrics on one variant (:data:`SWEPT_MODES`: those of
+    ``metrics.json``'s ``drives`` but the re-ranking ones): the modes run again voted with
+    ``k`` from their matches under ``matches_dir``, the others the clear drive's tables
+    (``queries_dir/drives_<mode>.csv``)."""
     rerun = VariantRecording(matches_dir, modes_file).read_modes()["run"]
     matches = read_matches(matches_dir)
     if sorted(matches) != sorted(rerun):
         raise InputError(f"{matches_dir}: matches of {', '.join(matches) or 'no mode'}, but {modes_file} "
                          f"runs {', '.join(rerun) or 'no mode'} again (run localize_variant again)")
     tables = vote_all(matches, k, str(matches_dir))
-    for mode in MODES:
+    for mode in SWEPT_MODES:
         if mode not in tables:
             tables[mode] = saved_table(queries_dir / f"drives_{mode}.csv", "vote")
-    return {mode: table_metrics(tables[mode]) for mode in MODES}
+    return {mode: table_metrics(tables[mode]) for mode in SWEPT_MODES}
 
 
 def run_robustness_summary(variants: tuple[str, ...], k: int, metrics_path: Path, queries_dir: Path,
                            matches_dir: Path, modes_dir: Path, variants_dir: Path, tracked_dir: Path,
                            out_json: Path, plots_dir: Path, headline_path: Path | None = None) -> None:
-    """``reports/robustness.json`` ({variant: {mode: metrics}}, ``clear`` from ``metrics.json``;
+    """``reports/robustness.json`` ({variant: {mode: metrics}} of the swept modes, ``clear``
+    from ``metrics.json``;
     the tracked modes as ``<mode>@tracked``), a CSV per mode for the DVC plots, a PNG, and with
     ``headline_path`` the worst and mean street accuracy of the headline modes there. Per
     variant, the single-frame metrics (:func:`variant_metrics` of ``matches_dir/<v>/`` and
@@ -80,7 +82,7 @@ def run_robustness_summary(variants: tuple[str, ...], k: int, metrics_path: Path
             atomic_write_text(tmp / f"{v}.json", to_json(metrics))
     files = [(variants_dir / f"{v}.json", tracked_dir / f"{v}.json") for v in names]
     clear = json.loads(metrics_path.read_text())
-    data = {"clear": {**clear["drives"],
+    data = {"clear": {**{m: v for m, v in clear["drives"].items() if m in SWEPT_MODES},
                       **{f"{m}@tracked": v for m, v in clear.get("drives_tracked", {}).items()}}}
     for v, (single, tracked) in zip(names, files):
         data[v] = {**_read_json(single), **_read_json(tracked)}

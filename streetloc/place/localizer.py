@@ -71,6 +71,7 @@ from streetloc.place.knn import (
 )
 from streetloc.place.matches import icp_matches, knn_matches, table_matches, top_matches, vote_all, vote_table
 from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode
+from streetloc.place.rerank import Register, rerank_by_icp
 from streetloc.place.result_tables import result_table
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.sensor_models.beams import lidar_height_m
@@ -340,13 +341,38 @@ def mode_model_path(models_dir: Path, protocol: str, mode: Mode) -> Path | None:
     return model_path(models_dir, protocol, mode.source)
 
 
+def _registrar(database: DriveFrames, query: DriveFrames, cloud: str, targets: Path | None, reuse: bool,
+               sensors: dict, threads: int, clouds: QueryClouds) -> Register:
+    """:func:`register_at_matches` of one query drive's ``cloud`` against the map, the map's
+    targets read from ``targets`` once a mode has saved them there (or with ``reuse``)."""
+    def register(query_frames: np.ndarray, map_frames: np.ndarray, turned: np.ndarray
+                 ) -> dict[str, np.ndarray]:
+        reuse_now = reuse or (targets is not None and targets.is_file())
+        return register_at_matches(query_frames, map_frames, turned, database, query, icp_spec(cloud),
+                                   targets, reuse_now, cloud, sensors, threads, clouds)
+    return register
+
+
+def _top1_registrations(matches: dict[str, dict[str, np.ndarray]], mode: Mode
+                        ) -> dict[str, np.ndarray] | None:
+    """The registrations at the top-1 matches of the mode a re-ranking ``mode`` refines, where
+    an ICP mode refining it with the same cloud has made them already (None: not made)."""
+    for name, other in MODES.items():
+        if (name in matches and other.kind == "icp" and not other.rerank and other.refines == mode.refines
+                and other.cloud == mode.cloud):
+            return {key.removeprefix("registered_"): v for key, v in matches[name].items()
+                    if key.startswith("registered_")}
+    return None
+
+
 def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, protocol: str,
               p: LocalizeParams, sensors: dict, index_dir: Path | None = None, reuse_indexes: bool = False,
               modes: tuple[str, ...] = tuple(MODES), neighbours: dict | None = None,
               clouds: QueryClouds | None = None) -> dict[str, dict[str, np.ndarray]]:
     """The matches of each of ``modes`` (in :data:`MODES` order) for one database and one set of
     queries: everything of a mode's answer that the vote's K does not change (the nearest rows
-    searched, Scan Context's tables, the ICP registrations at the top-1 matches).
+    searched, Scan Context's tables, the ICP registrations at the top-1 matches or, for a
+    re-ranking mode, at the best of the first candidates: :mod:`streetloc.place.rerank`).
     :func:`vote_all` turns them into per-query tables.
 
     With ``index_dir`` each mode's database index (for the ICP modes: the map scans as ICP
@@ -366,6 +392,8 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
         needed = MODES[name].refines
         if needed is not None and needed not in modes:
             raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
+        if MODES[name].rerank and MODES[needed].kind in ("scancontext", "icp"):
+            raise ValueError(f"mode {name} re-ranks nearest views, which mode {needed} does not have")
     db, queries = database.rows, query.rows
     sensor_height = lidar_height_m(sensors)
     matches: dict[str, dict[str, np.ndarray]] = {}
@@ -384,10 +412,16 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
             targets = index_dir / f"{protocol}_{ICP_TARGETS}.npz" if index_dir is not None else None
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
-            query_frames, top_frames, top_turned = top_matches(matches[mode.refines])
-            registered = register_at_matches(query_frames, top_frames, top_turned, database, query,
-                                             icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors,
-                                             p.icp_threads, clouds)
+            if mode.rerank:
+                register = _registrar(database, query, mode.cloud, targets, reuse_indexes, sensors,
+                                      p.icp_threads, clouds)
+                registered = rerank_by_icp(matches[mode.refines], mode.rerank, register,
+                                           _top1_registrations(matches, mode))
+            else:
+                query_frames, top_frames, top_turned = top_matches(matches[mode.refines])
+                registered = register_at_matches(query_frames, top_frames, top_turned, database, query,
+                                                 icp_spec(mode.cloud), targets, reuse, mode.cloud, sensors,
+                                                 p.icp_threads, clouds)
             matches[name] = icp_matches(mode.refines, registered, queries)
         else:
             model_file = mode_model_path(models_dir, protocol, mode)

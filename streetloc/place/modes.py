@@ -21,6 +21,7 @@ class Mode:
     thinned: str | None = None  # fog-thinned database views (with localize.thinned_views)
     refines: str | None = None  # icp: the mode whose answers it refines
     cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
+    rerank: int = 0  # icp: the refined mode's first distinct candidates re-ranked by ICP (0: the top-1 only)
     turned_views: bool = False  # database also holds the wedges turned by the images' yaw offsets
 
 
@@ -37,17 +38,27 @@ MODES: dict[str, Mode] = {
     # 2.5D views, LiDAR 2.5D → LiDAR 2.5D as `lidar`; and its ICP refinement.
     "lidar_retrieval": Mode("retrieval", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
     "lidar_retrieval_icp": Mode("icp", refines="lidar_retrieval", cloud="lidar"),
+    # Its first candidates re-ranked by ICP fitness (streetloc/place/rerank.py).
+    "lidar_retrieval_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
     "scancontext": Mode("scancontext"),
     "lidar_icp": Mode("icp", refines="lidar", cloud="lidar"),
     # The camera's depth cloud registered against the matched map scan: camera-only ICP.
     "depth25d_icp": Mode("icp", refines="depth25d", cloud="depth"),
+    # ... and the camera-only mode's first candidates re-ranked by the depth cloud's ICP fitness.
+    "depth25d_rerank": Mode("icp", refines="depth25d", cloud="depth", rerank=5),
 }
+# The re-ranking modes register each query N times: one frame at a time only. Neither tracked
+# (the tracked ICP modes register at the filter's estimate already) nor swept by the
+# robustness variants (N registrations of every query in each of them).
+RERANK_MODES = tuple(n for n, m in MODES.items() if m.rerank)
+# The modes each robustness variant answers (run again on its drive, or the clear drive's).
+SWEPT_MODES = tuple(n for n in MODES if n not in RERANK_MODES)
 # The modes whose K nearest views the ``track`` stage filters over a drive.
 DISTANCE_MODES = ("paper", "lidar", "rgbd", "depth25d", "scancontext", "pixels", "lidar_retrieval")
 # ... and the ICP modes that refine their tracked estimates.
-TRACKED_MODES = DISTANCE_MODES + tuple(n for n, m in MODES.items() if m.kind == "icp")
+TRACKED_MODES = DISTANCE_MODES + tuple(n for n, m in MODES.items() if m.kind == "icp" and not m.rerank)
 ICP_TARGETS = "icp_targets"  # ``<protocol>_icp_targets.npz``: the map scans as ICP targets
 PIXELS_SIZE = 56  # the `pixels` baseline's downsampled image side
 

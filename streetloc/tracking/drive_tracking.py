@@ -100,7 +100,7 @@ def track_all(database: DriveFrames, query: DriveFrames, query_poses: pd.DataFra
     tables = {name: tracked_table(views, queries, odometry, near, spec)
               for name, near in neighbours.items()}
     for name, mode in MODES.items():
-        if mode.kind == "icp" and mode.refines in tables:
+        if mode.kind == "icp" and not mode.rerank and mode.refines in tables:
             tables[name] = tracked_icp_table(tables[mode.refines], database, query, odometry,
                                              mode.cloud, sensors, targets_file, reuse_targets, spec, clouds)
     return tables
