@@ -2,7 +2,8 @@
 
 Latency of one query against the full map database, every mode side by side
 in one run (CNN features + K-NN, raw pixels + K-NN, Scan Context descriptor +
-ring-key search + column shifts, and the `lidar` mode plus ICP), one torch and
+ring-key search + column shifts, the LiDAR modes plus ICP, and ``lidar_retrieval_rerank``
+with its first 5 distinct candidates registered), one torch and
 BLAS thread, p50 and p95 over ``--queries`` queries; then the `lidar` and `scancontext`
 queries and the ``lidar_retrieval`` ones again, taking turns query by query (needs
 ``dvc repro train train_retrieval``):
@@ -79,22 +80,25 @@ def main() -> None:
                 sc_index.query(scan_context(pts, height, sc_spec))
                 times.append(time.perf_counter() - t0)
         elif mode.kind == "icp" and mode.cloud == "lidar":
-            index, embed, q_imgs, _, _ = turns[mode.refines]  # the mode it refines, timed above
+            index, embed, q_imgs, _, _, db_feats, pca_dims = turns[mode.refines]  # timed above
+            if mode.rerank:  # its first candidates: a deeper search of the same database (not timed)
+                index = build_index(db_feats, 4 * mode.rerank, pca_dims)
             for i, pts in enumerate(q_scans):
                 t0 = time.perf_counter()
                 _, idx = query_index(index, embed(q_imgs[i:i + 1]))
-                top = int(idx[0, 0]) % len(db)
-                turned = (int(idx[0, 0]) // len(db)) % 2 == 1  # blocks: view, turned view, ...
-                # The map's ICP targets are made once by the localize stage: not timed.
-                t_target = time.perf_counter()
-                if top not in map_targets:
-                    map_targets[top] = icp_target(read_pcd(
-                        Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
-                t_target = time.perf_counter() - t_target
-                t1 = time.perf_counter()
-                icp_relative_pose(pts, map_targets[top], yaw_matrix(np.pi if turned else 0.0))
+                views = list(dict.fromkeys((int(r) % len(db), (int(r) // len(db)) % 2 == 1) for r in idx[0]))
+                t_target = 0.0  # the map's ICP targets are made once by the localize stage: not timed
+                for top, turned in views[:max(1, mode.rerank)]:  # blocks: view, turned view, ...
+                    t_made = time.perf_counter()
+                    if top not in map_targets:
+                        map_targets[top] = icp_target(read_pcd(
+                            Path(f"data/raw/map/lidar/{int(db['frame'].iloc[top]):06d}.pcd")))
+                    t_target += time.perf_counter() - t_made
+                    t1 = time.perf_counter()
+                    icp_relative_pose(pts, map_targets[top], yaw_matrix(np.pi if turned else 0.0))
+                    if not mode.rerank:
+                        icp_only.append(time.perf_counter() - t1)
                 times.append(time.perf_counter() - t0 - t_target)
-                icp_only.append(time.perf_counter() - t1)
         elif mode.kind == "icp":
             continue  # depth25d_icp: see benchmarks/bench_track.py for the camera-only query
         else:
@@ -130,7 +134,7 @@ def main() -> None:
             pca_dims = 0 if mode.kind == "retrieval" else p.localize.pca_dims  # as localize builds it
             index = build_index(db_feats, p.localize.k, pca_dims)
             if name in ("lidar", "lidar_retrieval"):
-                turns[name] = (index, embed, q_imgs, streets, xy)
+                turns[name] = (index, embed, q_imgs, streets, xy, db_feats, pca_dims)
             for i in range(len(q_rows)):
                 t0 = time.perf_counter()
                 f = embed(q_imgs[i:i + 1])
@@ -147,7 +151,7 @@ def main() -> None:
         pair: dict[str, list[float]] = {name: [] for name in [*turns, "scancontext"]}
         for _ in range(3):
             for i, pts in enumerate(q_scans):
-                for name, (index, embed, q_imgs, streets, xy) in turns.items():
+                for name, (index, embed, q_imgs, streets, xy, _, _) in turns.items():
                     t0 = time.perf_counter()
                     d, idx = query_index(index, embed(q_imgs[i:i + 1]))
                     vote_and_position(d, idx, streets, xy, classes)

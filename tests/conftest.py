@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 import pybullet as pb
 import pytest
@@ -38,6 +40,38 @@ def params_with(key: str, value) -> dict:
         node = node[k]
     node[last] = value
     return data
+
+
+class SmokeRun(NamedTuple):
+    """The pipeline run on the smoke params in a clone (:func:`smoke_pipeline`), and what its
+    first ``dvc repro`` wrote, kept before any test changes the clone."""
+
+    path: Path
+    lock: str  # dvc.lock
+    metrics: bytes  # reports/metrics.json
+
+
+@pytest.fixture(scope="session")
+def smoke_pipeline(tmp_path_factory) -> SmokeRun:
+    """The project's tracked and unignored files in a fresh git repo, with the smoke params,
+    after ``dvc repro``; without the city-size study (``scale/``, tests/test_scale.py), whose
+    stages `dvc status` would otherwise list beside the pipeline's. One run for the session:
+    the end-to-end modules share it."""
+    dst = tmp_path_factory.mktemp("clone")
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
+    for rel in filter(lambda r: r and not r.startswith("scale/"), files):
+        if (ROOT / rel).is_file():
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, dst / rel)
+    shutil.copy(SMOKE_PARAMS, dst / "params.yaml")
+    (dst / "dvc.lock").unlink(missing_ok=True)
+    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
+    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=dst, check=True)
+    run_ok(["dvc", "repro"], dst)
+    return SmokeRun(dst, (dst / "dvc.lock").read_text(), (dst / "reports" / "metrics.json").read_bytes())
 
 
 @pytest.fixture(scope="session")

@@ -20,7 +20,7 @@ import yaml
 from streetloc.core.io import read_pcd_with_intensity
 from streetloc.core.protocols import DriveFrames
 from streetloc.place.modes import MODES
-from tests.conftest import ROOT, SMOKE_PARAMS, run_ok
+from tests.conftest import ROOT, SmokeRun, run_ok
 
 pytestmark = pytest.mark.slow
 
@@ -29,25 +29,9 @@ _run = run_ok
 
 
 @pytest.fixture(scope="module")
-def clone(tmp_path_factory) -> Path:
-    """The project's tracked and unignored files in a fresh git repo, with the smoke params;
-    without the city-size study (``scale/``, tests/test_scale.py), whose stages `dvc status`
-    would otherwise list beside the pipeline's."""
-    dst = tmp_path_factory.mktemp("clone")
-    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
-    for rel in filter(lambda r: r and not r.startswith("scale/"), files):
-        if (ROOT / rel).is_file():
-            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, dst / rel)
-    shutil.copy(SMOKE_PARAMS, dst / "params.yaml")
-    (dst / "dvc.lock").unlink(missing_ok=True)
-    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
-    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
-    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=dst, check=True)
-    _run(["dvc", "repro"], dst)
-    return dst
+def clone(smoke_pipeline: SmokeRun) -> Path:
+    """The smoke pipeline's clone (tests/conftest.py), after its ``dvc repro``."""
+    return smoke_pipeline.path
 
 
 def _out_hashes(clone: Path) -> dict:

@@ -19,7 +19,7 @@ from streetloc.scale.collect import city_figures, database_rows
 from streetloc.scale.config import scale_params_from_dict
 from streetloc.scale.measure import measure_command
 from streetloc.scale.summary import plot_study, read_cities, study_document, study_markdown
-from tests.conftest import ROOT, SMOKE_PARAMS, run_ok
+from tests.conftest import ROOT, SMOKE_PARAMS, SmokeRun, run_ok
 
 SMOKE_CITY = {"streets": 2, "size_m": 40.0}  # the smoke params' own city (tests/smoke.params.yaml)
 
@@ -164,10 +164,11 @@ _run = run_ok
 
 
 @pytest.mark.slow
-def test_the_study_runs_the_pipelines_own_stages_in_each_city(tmp_path: Path):
+def test_the_study_runs_the_pipelines_own_stages_in_each_city(tmp_path: Path, smoke_pipeline: SmokeRun):
     """The study on one city, the smoke params' own, in a clone: its every stage's outputs
-    have the hashes the pipeline's ``dvc repro`` gives on those params, its figures are the
-    pipeline's metrics, and each stage's wall time and memory are measured."""
+    have the hashes the pipeline's ``dvc repro`` gives on those params (the smoke pipeline's
+    run, tests/conftest.py), its figures are the pipeline's metrics, and each stage's wall
+    time and memory are measured."""
     files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
                            cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
     results = ("scale/dvc.lock", "scale/cities/", "scale/results/", "scale/measured/")
@@ -185,17 +186,15 @@ def test_the_study_runs_the_pipelines_own_stages_in_each_city(tmp_path: Path):
     subprocess.run(git + ["commit", "-qm", "smoke"], cwd=tmp_path, check=True)
 
     _run(["dvc", "repro", "scale/dvc.yaml"], tmp_path)
-    _run(["dvc", "repro", "evaluate"], tmp_path)  # the pipeline itself, on the same params
     study = yaml.safe_load((tmp_path / "scale" / "dvc.lock").read_text())["stages"]
-    pipeline = yaml.safe_load((tmp_path / "dvc.lock").read_text())["stages"]
+    pipeline = yaml.safe_load(smoke_pipeline.lock)["stages"]  # the pipeline itself, on the same params
     for name in ("simulate", "images", "train", "train_retrieval", "localize", "vote", "track", "evaluate"):
         outs = {o["path"]: o["md5"] for o in study[f"{name}@smoke"]["outs"]}
         assert outs == {o["path"]: o["md5"] for o in pipeline[name]["outs"]}, name
     city = tmp_path / "scale" / "cities" / "smoke"
-    pipeline_metrics = tmp_path / "reports" / "metrics.json"
-    assert (city / "reports" / "metrics.json").read_bytes() == pipeline_metrics.read_bytes()
+    assert (city / "reports" / "metrics.json").read_bytes() == smoke_pipeline.metrics
 
-    metrics = json.loads((tmp_path / "reports" / "metrics.json").read_text())
+    metrics = json.loads(smoke_pipeline.metrics)
     doc = json.loads((tmp_path / "scale" / "results" / "scale.json").read_text())
     (row,) = doc["cities"]
     assert (row["city"], row["streets"], row["spacing_m"]) == ("smoke", 2, 2.0)
