@@ -42,6 +42,26 @@ def params_with(key: str, value) -> dict:
     return data
 
 
+def smoke_clone(dst: Path, leave_out: tuple[str, ...] = (), write: dict[str, str] | None = None) -> None:
+    """The project's tracked and unignored files (but those under ``leave_out``) in ``dst``,
+    with the smoke params as ``params.yaml``, no ``dvc.lock`` and the files of ``write``
+    (relative path → text), committed to a fresh git repo."""
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
+    for rel in filter(lambda r: r and not r.startswith(leave_out), files):
+        if (ROOT / rel).is_file():
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, dst / rel)
+    shutil.copy(SMOKE_PARAMS, dst / "params.yaml")
+    (dst / "dvc.lock").unlink(missing_ok=True)
+    for rel, text in (write or {}).items():
+        (dst / rel).write_text(text)
+    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
+    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=dst, check=True)
+
+
 class SmokeRun(NamedTuple):
     """The pipeline run on the smoke params in a clone (:func:`smoke_pipeline`), and what its
     first ``dvc repro`` wrote, kept before any test changes the clone."""
@@ -58,18 +78,7 @@ def smoke_pipeline(tmp_path_factory) -> SmokeRun:
     stages `dvc status` would otherwise list beside the pipeline's. One run for the session:
     the end-to-end modules share it."""
     dst = tmp_path_factory.mktemp("clone")
-    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
-    for rel in filter(lambda r: r and not r.startswith("scale/"), files):
-        if (ROOT / rel).is_file():
-            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, dst / rel)
-    shutil.copy(SMOKE_PARAMS, dst / "params.yaml")
-    (dst / "dvc.lock").unlink(missing_ok=True)
-    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
-    subprocess.run(git + ["add", "-A"], cwd=dst, check=True)
-    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=dst, check=True)
+    smoke_clone(dst, ("scale/",))
     run_ok(["dvc", "repro"], dst)
     return SmokeRun(dst, (dst / "dvc.lock").read_text(), (dst / "reports" / "metrics.json").read_bytes())
 

@@ -19,7 +19,7 @@ from streetloc.scale.collect import city_figures, database_rows
 from streetloc.scale.config import scale_params_from_dict
 from streetloc.scale.measure import measure_command
 from streetloc.scale.summary import plot_study, read_cities, study_document, study_markdown
-from tests.conftest import ROOT, SMOKE_PARAMS, SmokeRun, run_ok
+from tests.conftest import ROOT, SMOKE_PARAMS, SmokeRun, run_ok, smoke_clone
 
 SMOKE_CITY = {"streets": 2, "size_m": 40.0}  # the smoke params' own city (tests/smoke.params.yaml)
 
@@ -169,21 +169,9 @@ def test_the_study_runs_the_pipelines_own_stages_in_each_city(tmp_path: Path, sm
     have the hashes the pipeline's ``dvc repro`` gives on those params (the smoke pipeline's
     run, tests/conftest.py), its figures are the pipeline's metrics, and each stage's wall
     time and memory are measured."""
-    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split("\0")
     results = ("scale/dvc.lock", "scale/cities/", "scale/results/", "scale/measured/")
-    for rel in filter(lambda r: r and not r.startswith(results), files):
-        if (ROOT / rel).is_file():
-            (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, tmp_path / rel)
-    shutil.copy(SMOKE_PARAMS, tmp_path / "params.yaml")
-    (tmp_path / "dvc.lock").unlink(missing_ok=True)
-    (tmp_path / "scale" / "params.yaml").write_text(yaml.safe_dump(
-        {"base": "../params.yaml", "spacing_m": 2.0, "memory": "base", "cities": {"smoke": SMOKE_CITY}}))
-    git = ["git", "-c", "user.name=ci", "-c", "user.email=ci@localhost"]
-    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
-    subprocess.run(git + ["add", "-A"], cwd=tmp_path, check=True)
-    subprocess.run(git + ["commit", "-qm", "smoke"], cwd=tmp_path, check=True)
+    smoke_clone(tmp_path, results, {"scale/params.yaml": yaml.safe_dump(
+        {"base": "../params.yaml", "spacing_m": 2.0, "memory": "base", "cities": {"smoke": SMOKE_CITY}})})
 
     _run(["dvc", "repro", "scale/dvc.yaml"], tmp_path)
     study = yaml.safe_load((tmp_path / "scale" / "dvc.lock").read_text())["stages"]
