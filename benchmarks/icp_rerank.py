@@ -33,7 +33,7 @@ from streetloc.core.protocols import DriveFrames, protocol_frames
 from streetloc.icp.query_icp import register_at_matches
 from streetloc.icp.registration import icp_spec
 from streetloc.imaging.image_files import read_index
-from streetloc.place.rerank import distinct_candidates
+from streetloc.place.rerank import candidate_views, pooled_candidates
 
 
 def main() -> None:
@@ -42,6 +42,8 @@ def main() -> None:
     ap.add_argument("--mode", default="lidar_retrieval")
     ap.add_argument("--cloud", choices=("lidar", "depth"), default="lidar", help="the query cloud registered")
     ap.add_argument("--depths", default="1,3,5,10", help="candidates re-ranked, comma-separated")
+    ap.add_argument("--also", default=None,
+                    help="a second mode whose first N candidates join the first mode's (lidar_union_rerank)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = ap.parse_args()
@@ -53,44 +55,71 @@ def main() -> None:
                                                      p.train.split_train_fraction, p.train.split_seed)
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     matches = read_npz(args.city / "data" / "matches" / f"drives_{args.mode}.npz", f"{args.mode} matches")
-    rows = distinct_candidates(matches, depths[-1])
-    cand_f, cand_t = matches["row_frame"][rows], matches["row_turned"][rows]
+    other = (read_npz(args.city / "data" / "matches" / f"drives_{args.also}.npz", f"{args.also} matches")
+             if args.also else None)
+
+    def candidates(n: int) -> dict:
+        """Each query's candidate views at depth ``n``: the mode's first n, then the other's."""
+        own = candidate_views(matches, n)
+        return own if other is None else pooled_candidates(own, candidate_views(other, n))
+
+    cand = candidates(depths[-1])
+    cand_f, cand_t = cand["frame"], cand["turned"]
     q_frames = matches["query_frame"]
     q_xy = np.column_stack([matches["query_x"], matches["query_y"]])
     map_xy = db.set_index("frame").loc[:, ["x", "y"]]
     cand_xy = map_xy.loc[cand_f.ravel()].to_numpy().reshape(*cand_f.shape, 2)
     cand_err = np.linalg.norm(cand_xy - q_xy[:, None, :], axis=2)  # (q, depth): each candidate's distance
     database, query = DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive)
-    fitness = np.zeros(cand_f.shape)
+    fitness = np.full(cand_f.shape, -1.0)
     pose_xy = np.full((*cand_f.shape, 2), np.nan)
     t0 = time.perf_counter()
-    for j in range(depths[-1]):
-        reg = register_at_matches(q_frames, cand_f[:, j], cand_t[:, j], database, query, icp_spec(args.cloud),
-                                  cloud=args.cloud, sensors=sensors, threads=args.threads)
+    registrations = 0
+    for j in range(cand_f.shape[1]):
+        new = cand["new"][:, j]  # a view listed earlier is registered once
+        reg = register_at_matches(q_frames[new], cand_f[new, j], cand_t[new, j], database, query,
+                                  icp_spec(args.cloud), cloud=args.cloud, sensors=sensors,
+                                  threads=args.threads)
+        registrations += int(new.sum())
         accepted = reg["accepted"].astype(bool)
-        fitness[:, j] = np.where(accepted, reg["fitness"], -1.0)
-        pose_xy[accepted, j] = np.column_stack([reg["x"], reg["y"]])[accepted]
+        fitness[np.flatnonzero(new)[accepted], j] = reg["fitness"][accepted]
+        pose_xy[np.flatnonzero(new)[accepted], j] = np.column_stack([reg["x"], reg["y"]])[accepted]
     icp_s = time.perf_counter() - t0
+    # A view listed twice has the registration of its first listing (the same pair, the same ICP).
+    key = cand_f.astype(np.int64) * 2 + cand_t.astype(np.int64)
+    for j in range(1, key.shape[1]):
+        again = np.flatnonzero(~cand["new"][:, j])
+        first = np.argmax(key[again, :j] == key[again, j:j + 1], axis=1)
+        fitness[again, j], pose_xy[again, j] = fitness[again, first], pose_xy[again, first]
     out = {"city": str(args.city), "mode": args.mode, "cloud": args.cloud, "queries": int(len(q_frames)),
-           "icp_seconds_per_query_and_candidate": round(icp_s / (len(q_frames) * depths[-1]), 4),
+           "also": args.also, "icp_seconds_per_registration": round(icp_s / max(registrations, 1), 4),
            "depths": {}}
     rows = np.arange(len(q_frames))
     for n in depths:
-        best = np.argmax(fitness[:, :n], axis=1)
+        # The columns of depth n: the mode's first n, then (with --also) the other's first n.
+        cols = np.arange(n) if other is None else np.r_[np.arange(n), depths[-1] + np.arange(n)]
+        best = cols[np.argmax(fitness[:, cols], axis=1)]  # the first of equal maxima: the better ranked
         best = np.where(fitness[rows, best] < 0, 0, best)  # none accepted: the mode's own top-1
         err = cand_err[rows, best]
         reg_err = np.linalg.norm(pose_xy[rows, best] - q_xy, axis=1)
-        found = (cand_err[:, :n] <= 5.0).any(axis=1)
+        found = (cand_err[:, cols] <= 5.0).any(axis=1)
         out["depths"][n] = {"recall1_5m": round(float(np.mean(err <= 5.0)), 6),
                             "recall1_10m": round(float(np.mean(err <= 10.0)), 6),
                             "registered_share": round(float(np.mean(np.isfinite(reg_err))), 6),
                             "registered_med_m": round(float(np.nanmean(reg_err)), 4),
+                            "registrations_per_query": round(float(_distinct_per_row(key[:, cols]).mean()),
+                                                             3),
                             "true_place_among_first_n": round(float(np.mean(found)), 6)}
     text = json.dumps(out, indent=2)
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
+
+
+def _distinct_per_row(key: np.ndarray) -> np.ndarray:
+    ordered = np.sort(key, axis=1)
+    return 1 + (np.diff(ordered, axis=1) != 0).sum(axis=1)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ MODES = (
     ("lidar_retrieval", "LiDAR map, LiDAR queries, descriptor trained for retrieval"),
     ("lidar_retrieval_icp", "`lidar_retrieval` refined by point-to-plane ICP"),
     ("lidar_retrieval_rerank", "`lidar_retrieval`'s first 5 places re-ranked by ICP fitness"),
+    ("lidar_union_rerank", "the first 5 places of `lidar_retrieval` and of `lidar`, re-ranked by ICP"),
     ("rgbd", "IHS fusion against IHS fusion"),
     ("depth25d", "camera only: depth at the LiDAR's beams against the LiDAR map"),
     ("depth25d_icp", "`depth25d` refined by ICP of the depth cloud"),

@@ -72,6 +72,7 @@ def test_a_recorded_source_rules_out_what_it_cannot_have(key: str, value, wordin
 def test_without_a_camera_only_the_lidar_modes_and_images_remain():
     modes = modes_for_sensors(("lidar",))
     assert set(modes) == {"lidar", "lidar_retrieval", "lidar_retrieval_icp", "lidar_retrieval_rerank",
+                          "lidar_union_rerank",
                           "scancontext", "lidar_icp", "pixels", "oracle"}
     assert modes_for_sensors(("lidar", "camera")) == tuple(MODES)
     images = params_from_dict(None).images

@@ -178,7 +178,7 @@ def _tum(path: Path) -> list[list[str]]:
 
 SWEPT = {"paper", "lidar", "rgbd", "depth25d", "depth25d_dense", "oracle", "pixels", "scancontext",
          "lidar_icp", "depth25d_icp", "lidar_retrieval", "lidar_retrieval_icp"}
-ALL_MODES = SWEPT | {"lidar_retrieval_rerank", "depth25d_rerank"}
+ALL_MODES = SWEPT | {"lidar_retrieval_rerank", "lidar_union_rerank", "depth25d_rerank"}
 TRACKED = {"paper", "lidar", "rgbd", "depth25d", "pixels", "scancontext", "lidar_icp", "depth25d_icp",
            "lidar_retrieval", "lidar_retrieval_icp"}
 
@@ -389,25 +389,34 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
 
 
 def test_a_reranked_match_is_one_of_its_modes_candidates(clone: Path):
-    """The re-ranking modes answer with one of their base mode's first five distinct views, its
-    registration the ICP mode's where that view is the top-1; ``n_queries`` as the base's."""
+    """The re-ranking modes answer with one of their candidates (their base mode's first five
+    distinct views, then those of the mode pooled with it), the registration the ICP mode's
+    where that view is the top-1; ``n_queries`` as the base's."""
     from streetloc.place.matches import read_matches
-    from streetloc.place.rerank import distinct_candidates
+    from streetloc.place.rerank import candidate_views, pooled_candidates
 
     matches = read_matches(clone / "data" / "matches", "drives_")
-    for name, icp in (("lidar_retrieval_rerank", "lidar_retrieval_icp"), ("depth25d_rerank", "depth25d_icp")):
-        base = MODES[name].refines
+    for name, icp in (("lidar_retrieval_rerank", "lidar_retrieval_icp"),
+                      ("lidar_union_rerank", "lidar_retrieval_icp"), ("depth25d_rerank", "depth25d_icp")):
+        mode = MODES[name]
         table = pd.read_csv(clone / "reports" / "queries" / f"drives_{name}.csv")
         own = pd.read_csv(clone / "reports" / "queries" / f"drives_{icp}.csv")
-        rows = distinct_candidates(matches[base], MODES[name].rerank)
+        candidates = candidate_views(matches[mode.refines], mode.rerank)
+        if mode.also:
+            candidates = pooled_candidates(candidates, candidate_views(matches[mode.also], mode.rerank))
         ranks = table["rerank_rank"].to_numpy()
-        chosen = rows[np.arange(len(rows)), ranks]
-        np.testing.assert_array_equal(table["top1_frame"], matches[base]["row_frame"][chosen])
+        rows = np.arange(len(ranks))
+        np.testing.assert_array_equal(table["top1_frame"], candidates["frame"][rows, ranks])
+        assert candidates["new"][rows, ranks].all()  # a view listed twice: the first listing
         top = ranks == 0
         for col in ("pred_x", "pred_y", "pred_yaw", "icp_fitness", "icp_accepted", "top1_frame"):
             np.testing.assert_array_equal(table[col].to_numpy()[top], own[col].to_numpy()[top], col)
         assert ((ranks == 0) | (table["icp_accepted"] == 1)).all()  # moved only to an accepted view
         assert (table["icp_fitness"] >= own["icp_fitness"] - 1e-12)[own["icp_accepted"] == 1].all()
+    # Pooling adds candidates: the kept fit is at least the single list's wherever that was accepted.
+    union, single = (pd.read_csv(clone / "reports" / "queries" / f"drives_{m}.csv")
+                     for m in ("lidar_union_rerank", "lidar_retrieval_rerank"))
+    assert (union["icp_fitness"] >= single["icp_fitness"])[single["icp_accepted"] == 1].all()
 
 
 def test_robustness_sweep_runs_on_the_smoke_params(clone: Path):

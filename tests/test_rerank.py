@@ -8,7 +8,7 @@ import pandas as pd
 
 from streetloc.place.matches import icp_matches, knn_matches, vote_all
 from streetloc.place.modes import MODES, RERANK_MODES, SWEPT_MODES, TRACKED_MODES
-from streetloc.place.rerank import distinct_candidates, rerank_by_icp
+from streetloc.place.rerank import candidate_views, distinct_candidates, pooled_candidates, rerank_by_icp
 
 # Six map frames on two streets, each as two blocks of views (as seen and turned round).
 FRAMES = np.arange(6) * 10
@@ -23,8 +23,12 @@ IDX = np.array([[0, 0, 2, 3, 4], [5, 11, 4, 1, 0], [1, 0, 1, 0, 0]])
 DIST = np.tile(np.linspace(0.1, 0.5, 5), (3, 1)).astype(np.float32)
 
 
-def _matches() -> dict:
-    return knn_matches(QUERIES, DIST, IDX, ROWS, np.array([1, 2]))
+def _matches(idx: np.ndarray = IDX) -> dict:
+    return knn_matches(QUERIES, DIST, idx, ROWS, np.array([1, 2]))
+
+
+def _rerank(matches: dict, depth: int, register, first=None) -> dict:
+    return rerank_by_icp(candidate_views(matches, depth), matches["query_frame"], register, first)
 
 
 def _register(fitness: dict[tuple[int, int, bool], float], calls: list):
@@ -50,7 +54,7 @@ def test_the_best_accepted_fitness_wins_and_none_accepted_keeps_the_top1():
     fitness = {(100, 0, False): 0.6, (100, 20, False): 0.9, (100, 30, False): 0.9,  # a tie: the better ranked
                (101, 50, False): 0.4, (101, 50, True): 0.45,  # none accepted
                (102, 10, False): 0.7, (102, 0, False): 0.6}
-    out = rerank_by_icp(_matches(), 3, _register(fitness, calls))
+    out = _rerank(_matches(), 3, _register(fitness, calls))
     np.testing.assert_array_equal(out["rank"], [1, 0, 0])
     np.testing.assert_array_equal(out["frame"], [20, 50, 10])
     np.testing.assert_array_equal(out["accepted"], [1, 0, 1])
@@ -66,7 +70,7 @@ def test_the_top1_registrations_made_already_are_not_made_again():
     fitness = {(100, 20, False): 0.8, (101, 50, True): 0.7}
     first = {"x": np.array([0.1, 25.1, 5.1]), "y": np.zeros(3), "yaw": np.zeros(3),
              "fitness": np.array([0.6, 0.9, 0.2]), "accepted": np.array([1, 1, 0])}
-    out = rerank_by_icp(_matches(), 2, _register(fitness, calls), first)
+    out = _rerank(_matches(), 2, _register(fitness, calls), first)
     assert len(calls) == 1  # the second column only
     np.testing.assert_array_equal(out["rank"], [1, 0, 0])  # 0.9 at the top-1 beats 0.7 below it
     np.testing.assert_allclose(out["x"], [10.1, 25.1, 5.1])
@@ -75,7 +79,7 @@ def test_the_top1_registrations_made_already_are_not_made_again():
 def test_the_table_takes_the_reranked_view_as_its_match():
     calls: list = []
     matches = {"lidar": _matches()}
-    registered = rerank_by_icp(matches["lidar"], 3, _register({(100, 30, False): 0.9, (101, 40, False): 0.8},
+    registered = _rerank(matches["lidar"], 3, _register({(100, 30, False): 0.9, (101, 40, False): 0.8},
                                                               calls))
     matches["lidar_rerank"] = icp_matches("lidar", registered, QUERIES)
     tables = vote_all(matches, 1)
@@ -88,8 +92,36 @@ def test_the_table_takes_the_reranked_view_as_its_match():
     assert "rerank_rank" not in base
 
 
+def test_pooled_candidates_register_a_view_both_modes_name_once_and_either_modes_view_may_win():
+    calls: list = []
+    # The other mode's candidates: query 0 shares frame 20 and adds frame 50; query 1 adds
+    # none it lacks; query 2 adds frame 30 as seen and frame 0 turned round.
+    other = _matches(np.array([[2, 5, 2, 2, 2], [4, 1, 5, 5, 5], [3, 6, 1, 1, 1]]))
+    pooled = pooled_candidates(candidate_views(_matches(), 3), candidate_views(other, 2))
+    np.testing.assert_array_equal(pooled["frame"], [[0, 20, 30, 20, 50], [50, 50, 40, 40, 10],
+                                                    [10, 0, 0, 30, 0]])
+    np.testing.assert_array_equal(pooled["new"], [[1, 1, 1, 0, 1], [1, 1, 1, 0, 1], [1, 1, 0, 1, 1]])
+    fitness = {(100, 50, False): 0.8, (100, 0, False): 0.6, (101, 10, False): 0.7, (102, 0, True): 0.9}
+    out = rerank_by_icp(pooled, QUERIES["frame"].to_numpy(), _register(fitness, calls))
+    np.testing.assert_array_equal(out["rank"], [4, 4, 4])
+    np.testing.assert_array_equal(out["frame"], [50, 10, 0])
+    np.testing.assert_array_equal(out["turned"], [False, False, True])
+    np.testing.assert_array_equal(out["street"], [2, 1, 1])
+    # Each (query, view) registered once: 4 new views for each query.
+    registered = [pair for call in calls for pair in call]
+    assert len(registered) == len(set(registered)) == 12
+
+
+def test_a_pooling_mode_builds_on_both_modes():
+    from streetloc.place.modes import base_modes, mode_sensors
+
+    assert base_modes("lidar_union_rerank") == ("lidar_retrieval", "lidar")
+    assert base_modes("lidar") == ()
+    assert mode_sensors("lidar_union_rerank") == {"lidar"}
+
+
 def test_rerank_modes_are_single_frame_only():
-    assert set(RERANK_MODES) == {"lidar_retrieval_rerank", "depth25d_rerank"}
+    assert set(RERANK_MODES) == {"lidar_retrieval_rerank", "lidar_union_rerank", "depth25d_rerank"}
     assert all(MODES[m].kind == "icp" and MODES[m].rerank > 1 for m in RERANK_MODES)
     assert not set(RERANK_MODES) & (set(TRACKED_MODES) | set(SWEPT_MODES))
     assert set(SWEPT_MODES) | set(RERANK_MODES) == set(MODES)

@@ -52,7 +52,7 @@ from streetloc.imaging.frames import frame_images, image_specs
 from streetloc.imaging.image_files import read_index
 from streetloc.imaging.kinds import kind_sensor
 from streetloc.place.localizer import localize_all, trajectory_tum
-from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES
+from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, base_modes
 from streetloc.tracking.bayes_filter import TrackSpec
 from streetloc.tracking.drive_tracking import track_all
 
@@ -132,7 +132,7 @@ def localize_recorded_drive(drive_dir: Path, out_dir: Path, params: Params, mode
     if unknown:
         raise ValueError(f"unknown mode(s) {', '.join(unknown)}; allowed: "
                          f"{', '.join(m for m in MODES if m != 'oracle')}")
-    modes = tuple(dict.fromkeys([MODES[m].refines for m in modes if MODES[m].refines] + list(modes)))
+    modes = tuple(dict.fromkeys([b for m in modes for b in base_modes(m)] + list(modes)))
     poses, truth, odometry = read_recorded_poses(drive_dir)
     data = project / "data"
     raw, images, features = data / "raw", data / "images", data / "features"

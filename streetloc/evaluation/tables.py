@@ -77,8 +77,8 @@ def error_cdf(errors: np.ndarray, points: int = 200) -> pd.DataFrame:
                          "fraction": np.round(np.searchsorted(e, grid, side="right") / len(e), 6)})
 
 
-HEADLINE_MODES = ("paper", "lidar", "lidar_icp", "lidar_retrieval", "lidar_retrieval_rerank", "depth25d",
-                  "depth25d_icp", "depth25d_rerank", "scancontext")
+HEADLINE_MODES = ("paper", "lidar", "lidar_icp", "lidar_retrieval", "lidar_retrieval_rerank",
+                  "lidar_union_rerank", "depth25d", "depth25d_icp", "depth25d_rerank", "scancontext")
 HEADLINE_KEYS = ("street_accuracy", "recall1_5m", "med_m")  # those a mode's metrics have
 
 

@@ -27,6 +27,7 @@ MODE_DATA = {"paper": "map LiDAR 2.5D → query IHS fusion", "lidar": "LiDAR 2.5
              "lidar_retrieval": "LiDAR 2.5D → LiDAR 2.5D, descriptor trained for retrieval",
              "lidar_retrieval_icp": "`lidar_retrieval` + point-to-plane ICP",
              "lidar_retrieval_rerank": "`lidar_retrieval`'s first 5 places re-ranked by ICP fitness",
+             "lidar_union_rerank": "the first 5 places of `lidar_retrieval` and `lidar` re-ranked by ICP",
              "depth25d_rerank": "`depth25d`'s first 5 places re-ranked by the depth cloud's ICP fitness"}
 
 
@@ -36,6 +37,7 @@ ALGORITHMS = {"oracle": "—", "pixels": "K-NN on pixels",
               "lidar_retrieval": "CNN (triplet loss, metres-mined) + K-NN",
               "lidar_retrieval_icp": "CNN (triplet loss) + K-NN + ICP (Open3D)",
               "lidar_retrieval_rerank": "CNN (triplet loss) + K-NN + ICP re-ranking (Open3D)",
+              "lidar_union_rerank": "two CNNs + K-NN + ICP re-ranking (Open3D)",
               "depth25d_rerank": "CNN + K-NN + ICP re-ranking (Open3D)"}
 TRACKED_ALGORITHM = " + Bayes filter on wheel odometry"
 

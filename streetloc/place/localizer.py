@@ -70,8 +70,8 @@ from streetloc.place.knn import (
     save_index,
 )
 from streetloc.place.matches import icp_matches, knn_matches, table_matches, top_matches, vote_all, vote_table
-from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode
-from streetloc.place.rerank import Register, rerank_by_icp
+from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode, base_modes
+from streetloc.place.rerank import Register, candidate_views, pooled_candidates, rerank_by_icp
 from streetloc.place.result_tables import result_table
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.sensor_models.beams import lidar_height_m
@@ -389,11 +389,11 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
     if p.low_memory:
         return_freed_memory()
     for name in modes:
-        needed = MODES[name].refines
-        if needed is not None and needed not in modes:
-            raise ValueError(f"mode {name} refines mode {needed}'s answers: ask for both")
-        if MODES[name].rerank and MODES[needed].kind in ("scancontext", "icp"):
-            raise ValueError(f"mode {name} re-ranks nearest views, which mode {needed} does not have")
+        for needed in base_modes(name):
+            if needed not in modes:
+                raise ValueError(f"mode {name} builds on mode {needed}'s answers: ask for both")
+            if MODES[name].rerank and MODES[needed].kind in ("scancontext", "icp"):
+                raise ValueError(f"mode {name} re-ranks nearest views, which mode {needed} does not have")
     db, queries = database.rows, query.rows
     sensor_height = lidar_height_m(sensors)
     matches: dict[str, dict[str, np.ndarray]] = {}
@@ -415,7 +415,11 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
             if mode.rerank:
                 register = _registrar(database, query, mode.cloud, targets, reuse_indexes, sensors,
                                       p.icp_threads, clouds)
-                registered = rerank_by_icp(matches[mode.refines], mode.rerank, register,
+                candidates = candidate_views(matches[mode.refines], mode.rerank)
+                if mode.also is not None:
+                    also = candidate_views(matches[mode.also], mode.rerank)
+                    candidates = pooled_candidates(candidates, also)
+                registered = rerank_by_icp(candidates, matches[mode.refines]["query_frame"], register,
                                            _top1_registrations(matches, mode))
             else:
                 query_frames, top_frames, top_turned = top_matches(matches[mode.refines])

@@ -22,6 +22,7 @@ class Mode:
     refines: str | None = None  # icp: the mode whose answers it refines
     cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
     rerank: int = 0  # icp: the refined mode's first distinct candidates re-ranked by ICP (0: the top-1 only)
+    also: str | None = None  # icp re-ranking: another mode whose first candidates join the refined's
     turned_views: bool = False  # database also holds the wedges turned by the images' yaw offsets
 
 
@@ -40,6 +41,9 @@ MODES: dict[str, Mode] = {
     "lidar_retrieval_icp": Mode("icp", refines="lidar_retrieval", cloud="lidar"),
     # Its first candidates re-ranked by ICP fitness (streetloc/place/rerank.py).
     "lidar_retrieval_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5),
+    # ... with the Table I features' first 5 candidates (`lidar`) pooled with them: the two
+    # descriptors miss different places (docs/localization.md).
+    "lidar_union_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5, also="lidar"),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
     "scancontext": Mode("scancontext"),
@@ -79,10 +83,17 @@ def mode_sensors(name: str) -> set[str]:
     """The sensors a mode reads of the database and the query drives (none for the oracle)."""
     mode = MODES[name]
     if mode.kind == "icp":
-        return mode_sensors(mode.refines) | {query_sensor(name)}
+        return {s for base in base_modes(name) for s in mode_sensors(base)} | {query_sensor(name)}
     kinds = (mode.source, mode.database, mode.query, mode.thinned)
     return {kind_sensor(k) for k in kinds if k is not None} | (
         {"lidar"} if mode.kind == "scancontext" else set())
+
+
+def base_modes(name: str) -> tuple[str, ...]:
+    """The modes whose answers a mode builds on: an ICP mode's refined mode (and the mode
+    pooled with it, ``also``); none for the others."""
+    mode = MODES[name]
+    return tuple(m for m in (mode.refines, mode.also) if m is not None)
 
 
 def modes_for_sensors(sensors: tuple[str, ...]) -> tuple[str, ...]:

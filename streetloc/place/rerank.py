@@ -5,6 +5,10 @@ accepted with the highest fitness kept as the match (none accepted: the mode's o
 A descriptor ranks places by how alike their images look; the registration tests the
 geometry itself, so a near look-alike further down the list that the scan fits better
 wins. The refined pose is the registration's, as for the ICP modes refining the top-1 alone.
+
+Two descriptors miss different places (the retrieval descriptor and the Table I features:
+docs/localization.md), so their candidate lists may be pooled (:func:`pooled_candidates`), each
+view registered once, and the best fit over both kept.
 """
 
 from __future__ import annotations
@@ -34,28 +38,52 @@ def distinct_candidates(matches: dict[str, np.ndarray], depth: int) -> np.ndarra
     return out
 
 
-def rerank_by_icp(matches: dict[str, np.ndarray], depth: int, register: Register,
+def candidate_views(matches: dict[str, np.ndarray], depth: int) -> dict[str, np.ndarray]:
+    """Each query's first ``depth`` distinct candidate views of a ``knn`` mode's matches
+    (:func:`distinct_candidates`), as (q, ``depth``) arrays: the map ``frame``, ``turned``,
+    its position (``x``, ``y``), ``street``, and ``new`` (False where a query with fewer
+    distinct views repeats one)."""
+    rows = distinct_candidates(matches, depth)
+    views = {"frame": matches["row_frame"][rows], "turned": matches["row_turned"][rows],
+             "x": matches["row_x"][rows], "y": matches["row_y"][rows], "street": matches["row_street"][rows]}
+    views["new"] = _first_of_each(views["frame"], views["turned"])
+    return views
+
+
+def pooled_candidates(*lists: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Candidate lists of several modes (:func:`candidate_views`) one after the other, per
+    query: a view already in an earlier list is not ``new`` (it is registered once)."""
+    pooled = {key: np.concatenate([c[key] for c in lists], axis=1) for key in lists[0]}
+    pooled["new"] = _first_of_each(pooled["frame"], pooled["turned"])
+    return pooled
+
+
+def _first_of_each(frame: np.ndarray, turned: np.ndarray) -> np.ndarray:
+    """(q, n) True where a row's view (frame, turned) is not in an earlier column of the row."""
+    key = frame.astype(np.int64) * 2 + turned.astype(np.int64)
+    earlier = np.tri(key.shape[1], k=-1, dtype=bool)  # [j, i]: column i is before column j
+    return ~((key[:, :, None] == key[:, None, :]) & earlier[None]).any(axis=2)
+
+
+def rerank_by_icp(candidates: dict[str, np.ndarray], query_frames: np.ndarray, register: Register,
                   first: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    """The registrations of each query at its ``depth`` first distinct candidates
-    (:func:`distinct_candidates`), the best accepted one kept per query (ties: the better
-    ranked). ``first``: the registrations at the top-1 matches where already made (an ICP
+    """The registrations of each query at its candidate views (:func:`candidate_views`, or
+    :func:`pooled_candidates`), the best accepted one kept per query (ties: the better
+    ranked). ``first``: the registrations at the first candidates where already made (an ICP
     mode refining the same mode with the same cloud), so that they are not made twice.
 
     Per query, ``register``'s arrays of the kept candidate (``x``, ``y``, ``yaw``,
     ``fitness``, ``accepted``) and the kept candidate itself: its map ``frame``, ``turned``,
     position (``top_x``, ``top_y``), ``street`` and ``rank`` (0: the mode's own top-1)."""
-    rows = distinct_candidates(matches, depth)
-    query_frames = matches["query_frame"]
-    n = len(rows)
+    n, depth = candidates["frame"].shape
     fitness = np.full((n, depth), -np.inf)
     columns: list[dict[str, np.ndarray]] = []
     for j in range(depth):
-        new = np.ones(n, bool) if j == 0 else rows[:, j] != rows[:, j - 1]  # a repeat: no new candidate
+        new = candidates["new"][:, j]
         if j == 0 and first is not None:
             reg = {key: np.asarray(first[key]) for key in ("x", "y", "yaw", "fitness", "accepted")}
         else:
-            part = register(query_frames[new], matches["row_frame"][rows[new, j]],
-                            matches["row_turned"][rows[new, j]])
+            part = register(query_frames[new], candidates["frame"][new, j], candidates["turned"][new, j])
             reg = {key: np.full(n, np.nan) for key in ("x", "y", "yaw", "fitness")}
             reg["accepted"] = np.zeros(n, np.int64)
             for key in reg:
@@ -66,8 +94,7 @@ def rerank_by_icp(matches: dict[str, np.ndarray], depth: int, register: Register
     best = np.where(np.isfinite(fitness[np.arange(n), best]), best, 0)  # none accepted: the top-1
     out = {key: np.stack([c[key] for c in columns], axis=1)[np.arange(n), best]
            for key in ("x", "y", "yaw", "fitness", "accepted")}
-    kept = rows[np.arange(n), best]
-    out.update(frame=matches["row_frame"][kept], turned=matches["row_turned"][kept],
-               top_x=matches["row_x"][kept], top_y=matches["row_y"][kept],
-               street=matches["row_street"][kept], rank=best.astype(np.int64))
+    kept = {key: candidates[key][np.arange(n), best] for key in ("frame", "turned", "x", "y", "street")}
+    out.update(frame=kept["frame"], turned=kept["turned"], top_x=kept["x"], top_y=kept["y"],
+               street=kept["street"], rank=best.astype(np.int64))
     return out
