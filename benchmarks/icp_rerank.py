@@ -55,15 +55,11 @@ def main() -> None:
                                                      p.train.split_train_fraction, p.train.split_seed)
     sensors = json.loads((raw / "map" / "sensors.json").read_text())
     matches = read_npz(args.city / "data" / "matches" / f"drives_{args.mode}.npz", f"{args.mode} matches")
-    other = (read_npz(args.city / "data" / "matches" / f"drives_{args.also}.npz", f"{args.also} matches")
-             if args.also else None)
-
-    def candidates(n: int) -> dict:
-        """Each query's candidate views at depth ``n``: the mode's first n, then the other's."""
-        own = candidate_views(matches, n)
-        return own if other is None else pooled_candidates(own, candidate_views(other, n))
-
-    cand = candidates(depths[-1])
+    # Each query's candidate views: the mode's first N, then (--also) the other mode's first N.
+    cand = candidate_views(matches, depths[-1])
+    if args.also:
+        other = read_npz(args.city / "data" / "matches" / f"drives_{args.also}.npz", f"{args.also} matches")
+        cand = pooled_candidates(cand, candidate_views(other, depths[-1]))
     cand_f, cand_t = cand["frame"], cand["turned"]
     q_frames = matches["query_frame"]
     q_xy = np.column_stack([matches["query_x"], matches["query_y"]])
@@ -97,7 +93,7 @@ def main() -> None:
     rows = np.arange(len(q_frames))
     for n in depths:
         # The columns of depth n: the mode's first n, then (with --also) the other's first n.
-        cols = np.arange(n) if other is None else np.r_[np.arange(n), depths[-1] + np.arange(n)]
+        cols = np.r_[np.arange(n), depths[-1] + np.arange(n)] if args.also else np.arange(n)
         best = cols[np.argmax(fitness[:, cols], axis=1)]  # the first of equal maxima: the better ranked
         best = np.where(fitness[rows, best] < 0, 0, best)  # none accepted: the mode's own top-1
         err = cand_err[rows, best]
