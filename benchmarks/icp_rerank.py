@@ -21,6 +21,7 @@ the first N (the most re-ranking can find):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -44,6 +45,8 @@ def main() -> None:
     ap.add_argument("--depths", default="1,3,5,10", help="candidates re-ranked, comma-separated")
     ap.add_argument("--also", default=None,
                     help="a second mode whose first N candidates join the first mode's (lidar_union_rerank)")
+    ap.add_argument("--max-correction-m", type=float, default=None,
+                    help="accept registrations moving the candidate this far (default: the IcpSpec's)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = ap.parse_args()
@@ -67,6 +70,9 @@ def main() -> None:
     cand_xy = map_xy.loc[cand_f.ravel()].to_numpy().reshape(*cand_f.shape, 2)
     cand_err = np.linalg.norm(cand_xy - q_xy[:, None, :], axis=2)  # (q, depth): each candidate's distance
     database, query = DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive)
+    spec = icp_spec(args.cloud)
+    if args.max_correction_m is not None:
+        spec = dataclasses.replace(spec, max_correction_m=args.max_correction_m)
     fitness = np.full(cand_f.shape, -1.0)
     pose_xy = np.full((*cand_f.shape, 2), np.nan)
     t0 = time.perf_counter()
@@ -74,7 +80,7 @@ def main() -> None:
     for j in range(cand_f.shape[1]):
         new = cand["new"][:, j]  # a view listed earlier is registered once
         reg = register_at_matches(q_frames[new], cand_f[new, j], cand_t[new, j], database, query,
-                                  icp_spec(args.cloud), cloud=args.cloud, sensors=sensors,
+                                  spec, cloud=args.cloud, sensors=sensors,
                                   threads=args.threads)
         registrations += int(new.sum())
         accepted = reg["accepted"].astype(bool)
@@ -88,7 +94,8 @@ def main() -> None:
         first = np.argmax(key[again, :j] == key[again, j:j + 1], axis=1)
         fitness[again, j], pose_xy[again, j] = fitness[again, first], pose_xy[again, first]
     out = {"city": str(args.city), "mode": args.mode, "cloud": args.cloud, "queries": int(len(q_frames)),
-           "also": args.also, "icp_seconds_per_registration": round(icp_s / max(registrations, 1), 4),
+           "also": args.also, "max_correction_m": spec.max_correction_m,
+           "icp_seconds_per_registration": round(icp_s / max(registrations, 1), 4),
            "depths": {}}
     rows = np.arange(len(q_frames))
     for n in depths:
