@@ -16,6 +16,7 @@ the first N (the most re-ranking can find):
 
     python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode lidar_retrieval --depths 1,3,5,10
     python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode depth25d --cloud depth
+    python benchmarks/icp_rerank.py --mode lidar_retrieval --also lidar --depths 5 --max-correction-m 5
 """
 
 from __future__ import annotations

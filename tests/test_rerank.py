@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from streetloc.place.matches import icp_matches, knn_matches, vote_all
-from streetloc.place.modes import MODES, RERANK_MODES, SWEPT_MODES, TRACKED_MODES
+from streetloc.place.modes import MODES, RERANK_MODES, SWEPT_MODES, TRACKED_MODES, base_modes, mode_sensors
 from streetloc.place.rerank import candidate_views, distinct_candidates, pooled_candidates, rerank_by_icp
 
 # Six map frames on two streets, each as two blocks of views (as seen and turned round).
@@ -113,8 +113,6 @@ def test_pooled_candidates_register_a_view_both_modes_name_once_and_either_modes
 
 
 def test_a_pooling_mode_builds_on_both_modes():
-    from streetloc.place.modes import base_modes, mode_sensors
-
     assert base_modes("lidar_union_rerank") == ("lidar_retrieval", "lidar")
     assert base_modes("lidar") == ()
     assert mode_sensors("lidar_union_rerank") == {"lidar"}
