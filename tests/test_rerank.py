@@ -3,12 +3,30 @@ table it makes (the re-ranked view becomes the top-1 match)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
+from streetloc.icp.registration import icp_spec
+from streetloc.place.localizer import _top1_registrations, rerank_icp_spec
 from streetloc.place.matches import icp_matches, knn_matches, vote_all
-from streetloc.place.modes import MODES, RERANK_MODES, SWEPT_MODES, TRACKED_MODES, base_modes, mode_sensors
-from streetloc.place.rerank import candidate_views, distinct_candidates, pooled_candidates, rerank_by_icp
+from streetloc.place.modes import (
+    MODES,
+    RERANK_MAX_CORRECTION_M,
+    RERANK_MODES,
+    SWEPT_MODES,
+    TRACKED_MODES,
+    base_modes,
+    mode_sensors,
+)
+from streetloc.place.rerank import (
+    candidate_views,
+    distinct_candidates,
+    memoized,
+    pooled_candidates,
+    rerank_by_icp,
+)
 
 # Six map frames on two streets, each as two blocks of views (as seen and turned round).
 FRAMES = np.arange(6) * 10
@@ -123,3 +141,38 @@ def test_rerank_modes_are_single_frame_only():
     assert all(MODES[m].kind == "icp" and MODES[m].rerank > 1 for m in RERANK_MODES)
     assert not set(RERANK_MODES) & (set(TRACKED_MODES) | set(SWEPT_MODES))
     assert set(SWEPT_MODES) | set(RERANK_MODES) == set(MODES)
+
+
+def test_a_memoized_registrar_registers_each_pair_once_with_the_same_arrays():
+    calls: list = []
+    fitness = {(100, 0, False): 0.6, (100, 20, False): 0.9, (101, 50, True): 0.7, (102, 10, False): 0.4}
+    register = _register(fitness, calls)
+    once = memoized(_register(fitness, calls_once := []))
+    pooled = pooled_candidates(candidate_views(_matches(), 3), candidate_views(_matches(), 3))
+    # The second mode asks for the first's views again, one pair of them twice in one call.
+    first = rerank_by_icp(candidate_views(_matches(), 3), QUERIES["frame"].to_numpy(), once)
+    asked = once(np.array([100, 100, 101]), np.array([20, 20, 50]), np.array([False, False, True]))
+    again = rerank_by_icp(pooled, QUERIES["frame"].to_numpy(), once)
+    plain = rerank_by_icp(candidate_views(_matches(), 3), QUERIES["frame"].to_numpy(), register)
+    for key in plain:
+        np.testing.assert_array_equal(first[key], plain[key])
+        np.testing.assert_array_equal(again[key], plain[key])
+    np.testing.assert_array_equal(asked["fitness"], [0.9, 0.9, 0.7])
+    assert asked["accepted"].dtype == np.int64
+    registered = [pair for call in calls_once for pair in call]
+    assert len(registered) == len(set(registered)) == len([p for call in calls for p in call])
+
+
+def test_lidar_rerank_modes_accept_moves_within_the_recall_radius_and_do_not_reuse_2m_checks():
+    for name in ("lidar_retrieval_rerank", "lidar_union_rerank"):
+        spec = rerank_icp_spec(MODES[name])
+        assert spec.max_correction_m == RERANK_MAX_CORRECTION_M == 5.0
+        assert spec == dataclasses.replace(icp_spec("lidar"), max_correction_m=5.0)
+        made = {"lidar_retrieval_icp": {"registered_x": np.zeros(1)}}
+        assert _top1_registrations(made, MODES[name]) is None
+    # The camera's re-ranking keeps the 2 m check (its wedge slides along a lone facade), and
+    # so reuses depth25d_icp's registrations at the top-1.
+    assert rerank_icp_spec(MODES["depth25d_rerank"]) == icp_spec("depth")
+    top1 = {"registered_x": np.zeros(1)}
+    reused = _top1_registrations({"depth25d_icp": top1}, MODES["depth25d_rerank"])
+    assert reused == {"x": top1["registered_x"]}

@@ -29,6 +29,7 @@ yaw then includes the turn.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable
 from pathlib import Path
@@ -56,9 +57,7 @@ from streetloc.core.io import (
 )
 from streetloc.core.protocols import DriveFrames
 from streetloc.icp.query_icp import QueryClouds, register_at_matches, wrap_angles
-from streetloc.icp.registration import (
-    icp_spec,
-)
+from streetloc.icp.registration import IcpSpec, icp_spec
 from streetloc.imaging.image_files import load_images
 from streetloc.imaging.kinds import split_turned_view
 from streetloc.place.knn import (
@@ -71,7 +70,7 @@ from streetloc.place.knn import (
 )
 from streetloc.place.matches import icp_matches, knn_matches, table_matches, top_matches, vote_all, vote_table
 from streetloc.place.modes import DISTANCE_MODES, ICP_TARGETS, MODES, PIXELS_SIZE, Mode, base_modes
-from streetloc.place.rerank import Register, candidate_views, pooled_candidates, rerank_by_icp
+from streetloc.place.rerank import Register, candidate_views, memoized, pooled_candidates, rerank_by_icp
 from streetloc.place.result_tables import result_table
 from streetloc.place.scancontext import ScanContextIndex, ScanContextSpec, scan_context
 from streetloc.sensor_models.beams import lidar_height_m
@@ -341,22 +340,35 @@ def mode_model_path(models_dir: Path, protocol: str, mode: Mode) -> Path | None:
     return model_path(models_dir, protocol, mode.source)
 
 
-def _registrar(database: DriveFrames, query: DriveFrames, cloud: str, targets: Path | None, reuse: bool,
-               sensors: dict, threads: int, clouds: QueryClouds) -> Register:
-    """:func:`register_at_matches` of one query drive's ``cloud`` against the map, the map's
-    targets read from ``targets`` once a mode has saved them there (or with ``reuse``)."""
+def rerank_icp_spec(mode: Mode) -> IcpSpec:
+    """The registration settings of a re-ranking ``mode``: its cloud's, accepting moves up to
+    the mode's ``max_correction_m`` where it sets one."""
+    spec = icp_spec(mode.cloud)
+    if mode.max_correction_m is None:
+        return spec
+    return dataclasses.replace(spec, max_correction_m=mode.max_correction_m)
+
+
+def _registrar(database: DriveFrames, query: DriveFrames, cloud: str, spec: IcpSpec, targets: Path | None,
+               reuse: bool, sensors: dict, threads: int, clouds: QueryClouds) -> Register:
+    """:func:`register_at_matches` of one query drive's ``cloud`` against the map with ``spec``,
+    the map's targets read from ``targets`` once a mode has saved them there (or with
+    ``reuse``); each pair registered once (:func:`memoized`)."""
     def register(query_frames: np.ndarray, map_frames: np.ndarray, turned: np.ndarray
                  ) -> dict[str, np.ndarray]:
         reuse_now = reuse or (targets is not None and targets.is_file())
-        return register_at_matches(query_frames, map_frames, turned, database, query, icp_spec(cloud),
+        return register_at_matches(query_frames, map_frames, turned, database, query, spec,
                                    targets, reuse_now, cloud, sensors, threads, clouds)
-    return register
+    return memoized(register)
 
 
 def _top1_registrations(matches: dict[str, dict[str, np.ndarray]], mode: Mode
                         ) -> dict[str, np.ndarray] | None:
     """The registrations at the top-1 matches of the mode a re-ranking ``mode`` refines, where
-    an ICP mode refining it with the same cloud has made them already (None: not made)."""
+    an ICP mode refining it with the same cloud and checks has made them already (None: not
+    made)."""
+    if rerank_icp_spec(mode) != icp_spec(mode.cloud):
+        return None
     for name, other in MODES.items():
         if (name in matches and other.kind == "icp" and not other.rerank and other.refines == mode.refines
                 and other.cloud == mode.cloud):
@@ -398,6 +410,7 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
     sensor_height = lidar_height_m(sensors)
     matches: dict[str, dict[str, np.ndarray]] = {}
     built: dict = {}  # the last database index built, for the next mode with the same one
+    registrars: dict[tuple[str, IcpSpec], Register] = {}  # the re-ranking modes', by cloud and checks
     for name, mode in MODES.items():
         if name not in modes:
             continue
@@ -413,8 +426,11 @@ def match_all(database: DriveFrames, query: DriveFrames, models_dir: Path, proto
             # One mode makes the targets file, the next ones read it.
             reuse = reuse_indexes or (targets is not None and targets.is_file())
             if mode.rerank:
-                register = _registrar(database, query, mode.cloud, targets, reuse_indexes, sensors,
-                                      p.icp_threads, clouds)
+                spec = rerank_icp_spec(mode)
+                if (mode.cloud, spec) not in registrars:
+                    registrars[mode.cloud, spec] = _registrar(database, query, mode.cloud, spec, targets,
+                                                              reuse_indexes, sensors, p.icp_threads, clouds)
+                register = registrars[mode.cloud, spec]
                 candidates = candidate_views(matches[mode.refines], mode.rerank)
                 if mode.also is not None:
                     also = candidate_views(matches[mode.also], mode.rerank)

@@ -23,8 +23,13 @@ class Mode:
     cloud: str | None = None  # icp: the query's point cloud, "lidar" (scan) or "depth" (camera)
     rerank: int = 0  # icp: the refined mode's first distinct candidates re-ranked by ICP (0: the top-1 only)
     also: str | None = None  # icp re-ranking: another mode whose first candidates join the refined's
+    # icp re-ranking: a registration is accepted when it moves the candidate by at most this
+    # (None: the cloud's IcpSpec check, as the top-1 ICP modes).
+    max_correction_m: float | None = None
     turned_views: bool = False  # database also holds the wedges turned by the images' yaw offsets
 
+
+RERANK_MAX_CORRECTION_M = 5.0  # the LiDAR re-ranking modes' acceptance: Recall@1's radius
 
 MODES: dict[str, Mode] = {
     "paper": Mode("cnn", "lidar25d", "lidar25d", None, "fusion"),
@@ -39,11 +44,16 @@ MODES: dict[str, Mode] = {
     # 2.5D views, LiDAR 2.5D → LiDAR 2.5D as `lidar`; and its ICP refinement.
     "lidar_retrieval": Mode("retrieval", "lidar25d", "lidar25d", "rot180", "lidar25d", "lidar25d_thinned"),
     "lidar_retrieval_icp": Mode("icp", refines="lidar_retrieval", cloud="lidar"),
-    # Its first candidates re-ranked by ICP fitness (streetloc/place/rerank.py).
-    "lidar_retrieval_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5),
+    # Its first candidates re-ranked by ICP fitness (streetloc/place/rerank.py). A candidate is a
+    # place, not a pose estimate: a right one lies up to Recall@1's 5 m from the query, so its
+    # registration may move it that far (the top-1 ICP modes' 2 m check guards the estimate
+    # tracking follows).
+    "lidar_retrieval_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5,
+                                   max_correction_m=RERANK_MAX_CORRECTION_M),
     # ... with the Table I features' first 5 candidates (`lidar`) pooled with them: the two
     # descriptors miss different places (docs/localization.md).
-    "lidar_union_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5, also="lidar"),
+    "lidar_union_rerank": Mode("icp", refines="lidar_retrieval", cloud="lidar", rerank=5, also="lidar",
+                               max_correction_m=RERANK_MAX_CORRECTION_M),
     # Baselines: raw pixels (no CNN), Scan Context on the scans, and ICP refinement of `lidar`.
     "pixels": Mode("pixels", None, "lidar25d", "rot180", "lidar25d"),
     "scancontext": Mode("scancontext"),

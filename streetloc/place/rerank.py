@@ -22,6 +22,30 @@ import numpy as np
 Register = Callable[[np.ndarray, np.ndarray, np.ndarray], dict[str, np.ndarray]]
 
 
+def memoized(register: Register) -> Register:
+    """``register`` that registers each (query frame, map frame, turned round) pair once and
+    answers it again from memory: re-ranking modes with the same cloud and checks share their
+    candidates' registrations. A registration is a function of its pair alone
+    (:func:`streetloc.icp.query_icp.register_at_matches`), so the arrays are the same."""
+    known: dict[tuple[int, int, int], tuple[float, ...]] = {}
+    keys = ("x", "y", "yaw", "fitness", "accepted")
+
+    def register_once(query_frames: np.ndarray, map_frames: np.ndarray, turned: np.ndarray
+                      ) -> dict[str, np.ndarray]:
+        pairs = [(int(q), int(m), int(t)) for q, m, t in zip(query_frames, map_frames, turned)]
+        new = list(dict.fromkeys(pair for pair in pairs if pair not in known))
+        if new:
+            q, m, t = (np.array(column, np.int64) for column in zip(*new))
+            done = register(q, m, t.astype(bool))
+            for i, pair in enumerate(new):
+                known[pair] = tuple(done[key][i] for key in keys)
+        rows = [known[pair] for pair in pairs]
+        out = {key: np.array([row[j] for row in rows], np.float64) for j, key in enumerate(keys[:4])}
+        out["accepted"] = np.array([row[4] for row in rows], np.int64)
+        return out
+    return register_once
+
+
 def distinct_candidates(matches: dict[str, np.ndarray], depth: int) -> np.ndarray:
     """(q, ``depth``) database rows of each query's first ``depth`` distinct candidate views of
     a ``knn`` mode's matches: distinct (map frame, turned round) pairs, best first (a frame's
