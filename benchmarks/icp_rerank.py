@@ -1,6 +1,7 @@
 """Re-ranking a mode's nearest views by ICP, over the number of candidates re-ranked (prints
-JSON; not a test). The ``lidar_retrieval_rerank`` and ``depth25d_rerank`` modes are one point
-of this curve (5 candidates: ``streetloc.place.modes``).
+JSON; not a test). The re-ranking modes are points of it (5 candidates: ``streetloc.place.modes``):
+``depth25d_rerank`` is ``--mode depth25d --cloud depth``, ``lidar_retrieval_rerank`` is ``--mode
+lidar_retrieval --max-correction-m 5`` and ``lidar_union_rerank`` the same with ``--also lidar``.
 
 On one city's outputs of the city-size study (``scale/cities/<city>/``, after ``dvc checkout``)
 or of the pipeline (``.``): the ``drives`` protocol's K-NN candidates of a mode
@@ -47,7 +48,8 @@ def main() -> None:
     ap.add_argument("--also", default=None,
                     help="a second mode whose first N candidates join the first mode's (lidar_union_rerank)")
     ap.add_argument("--max-correction-m", type=float, default=None,
-                    help="accept registrations moving the candidate this far (default: the IcpSpec's)")
+                    help="accept registrations moving the candidate this far (default: the cloud's "
+                         "IcpSpec's, 2 m; the LiDAR re-ranking modes: 5)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = ap.parse_args()

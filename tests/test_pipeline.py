@@ -391,7 +391,7 @@ def test_trajectories_share_the_query_timestamps(clone: Path):
 def test_a_reranked_match_is_one_of_its_modes_candidates(clone: Path):
     """The re-ranking modes answer with one of their candidates (their base mode's first five
     distinct views, then those of the mode pooled with it), the registration the ICP mode's
-    where that view is the top-1; ``n_queries`` as the base's."""
+    where that view is the top-1."""
     from streetloc.place.matches import read_matches
     from streetloc.place.rerank import candidate_views, pooled_candidates
 
@@ -408,9 +408,15 @@ def test_a_reranked_match_is_one_of_its_modes_candidates(clone: Path):
         rows = np.arange(len(ranks))
         np.testing.assert_array_equal(table["top1_frame"], candidates["frame"][rows, ranks])
         assert candidates["new"][rows, ranks].all()  # a view listed twice: the first listing
+        # At the top-1 the registration is the ICP mode's; the LiDAR re-ranking modes accept
+        # moves up to 5 m, so it may be kept there where the ICP mode's 2 m check rejects it.
         top = ranks == 0
-        for col in ("pred_x", "pred_y", "pred_yaw", "icp_fitness", "icp_accepted", "top1_frame"):
+        kept = top & ((own["icp_accepted"] == 1).to_numpy() | (mode.max_correction_m is None))
+        for col in ("icp_fitness", "top1_frame"):
             np.testing.assert_array_equal(table[col].to_numpy()[top], own[col].to_numpy()[top], col)
+        for col in ("pred_x", "pred_y", "pred_yaw", "icp_accepted"):
+            np.testing.assert_array_equal(table[col].to_numpy()[kept], own[col].to_numpy()[kept], col)
+        assert (table["icp_accepted"] >= own["icp_accepted"])[top].all()
         assert ((ranks == 0) | (table["icp_accepted"] == 1)).all()  # moved only to an accepted view
         assert (table["icp_fitness"] >= own["icp_fitness"] - 1e-12)[own["icp_accepted"] == 1].all()
     # Pooling adds candidates: the kept fit is at least the single list's wherever that was accepted.
