@@ -18,6 +18,8 @@ the first N (the most re-ranking can find):
     python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode lidar_retrieval --depths 1,3,5,10
     python benchmarks/icp_rerank.py --city scale/cities/streets10 --mode depth25d --cloud depth
     python benchmarks/icp_rerank.py --mode lidar_retrieval --also lidar --depths 5 --max-correction-m 5
+    python benchmarks/icp_rerank.py --mode lidar_retrieval --also lidar --depths 5 --max-correction-m 5 \
+        --also-margins 0,0.01,0.02,0.03
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ def main() -> None:
     ap.add_argument("--depths", default="1,3,5,10", help="candidates re-ranked, comma-separated")
     ap.add_argument("--also", default=None,
                     help="a second mode whose first N candidates join the first mode's (lidar_union_rerank)")
+    ap.add_argument("--also-margins", default=None,
+                    help="with --also, comma-separated fitness margins: the other mode's best fit wins "
+                         "only where it beats the first mode's best by more (prints Recall@1 5 m for each)")
     ap.add_argument("--max-correction-m", type=float, default=None,
                     help="accept registrations moving the candidate this far (default: the cloud's "
                          "IcpSpec's, 2 m; the LiDAR re-ranking modes: 5)")
@@ -116,11 +121,26 @@ def main() -> None:
                             "registrations_per_query": round(float(_distinct_per_row(key[:, cols]).mean()),
                                                              3),
                             "true_place_among_first_n": round(float(np.mean(found)), 6)}
+        if args.also and args.also_margins:
+            first, other = np.arange(n), depths[-1] + np.arange(n)
+            kept = {m: _margin_choice(fitness, first, other, float(m)) for m in args.also_margins.split(",")}
+            out["depths"][n]["recall1_5m_by_also_margin"] = {
+                m: round(float(np.mean(cand_err[rows, best] <= 5.0)), 6) for m, best in kept.items()}
     text = json.dumps(out, indent=2)
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
+
+
+def _margin_choice(fitness: np.ndarray, first: np.ndarray, other: np.ndarray, margin: float) -> np.ndarray:
+    """Per query, the column kept when the other mode's best accepted fit (columns ``other``)
+    must beat the first mode's best (``first``) by more than ``margin``; none accepted: 0."""
+    rows = np.arange(len(fitness))
+    own, alt = first[np.argmax(fitness[:, first], axis=1)], other[np.argmax(fitness[:, other], axis=1)]
+    own_fit = np.where(fitness[rows, own] < 0, -np.inf, fitness[rows, own])
+    best = np.where(fitness[rows, alt] > own_fit + margin, alt, own)
+    return np.where(fitness[rows, best] < 0, 0, best)
 
 
 def _distinct_per_row(key: np.ndarray) -> np.ndarray:
