@@ -285,6 +285,42 @@ def test_registration_tracking_relocalizes_when_the_filter_disagrees_long_enough
     assert (err[11:] < 1e-9).all()
 
 
+def test_registration_tracking_keeps_its_track_unless_the_filters_match_registers_as_well():
+    """Past ``relocalize_m`` of disagreement the filter's match replaces the followed pose only
+    where the ICP check keeps it and it fits at least as well: an unsettled filter (a look-alike
+    place 60 m off for the whole drive) cannot pull a registered track away."""
+    from streetloc.tracking.icp_follow import FOLLOWED, MATCH, FollowSpec, follow_drive
+
+    segments, odom, truth = _corridor_drive()
+    own = truth.copy()
+    own[1:, 1] = 60.0  # right at frame 0 only
+
+    def run(match_fitness, kept):
+        calls = []
+
+        def register_match(t):
+            calls.append(t)
+            return (truth[0].copy(), 0.8, True) if t == 0 else (own[t].copy(), match_fitness, kept)
+
+        def register_at(t, predicted):
+            return truth[t].copy(), 0.8
+
+        spec = FollowSpec(relocalize_m=5.0)
+        return follow_drive(segments, odom, own, register_at, register_match, spec), calls
+
+    # 0.5 m a frame: 5 m of disagreement is passed at frame 11, and from there the match is asked.
+    for fitness, kept in ((0.9, False), (0.5, True)):
+        res, calls = run(fitness, kept)
+        assert res.source[0] == MATCH and (res.source[1:] == FOLLOWED).all(), (fitness, kept)
+        assert np.abs(res.pose[:, :2] - truth[:, :2]).max() < 1e-9
+        assert calls == [0, *range(11, 40)]
+        np.testing.assert_allclose(res.fitness[1:], 0.8)  # the followed registration's
+    res, calls = run(0.9, True)  # kept and fitting better: the filter's place takes over
+    assert (res.source[1:11] == FOLLOWED).all() and res.source[11] == MATCH
+    np.testing.assert_allclose(res.pose[11:, 1], 60.0)
+    assert res.fitness[11] == 0.9
+
+
 def test_registration_tracking_is_causal_and_rejects_big_jumps():
     from streetloc.tracking.icp_follow import FOLLOWED, FollowSpec, follow_drive
 

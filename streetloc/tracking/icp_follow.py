@@ -15,8 +15,11 @@ the re-localizer. Per frame, causally:
    sliding along a lone facade).
 2. **Re-localize**: while the followed pose lies more than ``max_correction_m`` (the ICP
    check's) from the filter's estimate, the metres driven are summed; past
-   ``relocalize_m`` the followed pose is dropped and the filter's match decides again (a wrong
-   early registration does not carry on for ever).
+   ``relocalize_m`` the filter's match is registered too, and takes over where the ICP check
+   keeps it and it fits at least as well as the followed registration (a wrong early
+   registration does not carry on for ever). Otherwise the followed pose stays: a filter
+   that has not settled yet (a segment's first frames) must not replace a registered track
+   by a place it cannot register, nor by one that fits worse.
 3. **Match**: otherwise the registration at the filter's match (as a single frame's ICP
    mode), kept by the ICP check.
 4. **Hold**: otherwise the prediction itself, when it lies within ``max_correction_m`` of the
@@ -82,7 +85,8 @@ def follow_drive(segments: np.ndarray, odometry: np.ndarray, own_pose: np.ndarra
     ``register_at(t, predicted)`` the registration of frame ``t`` started from a predicted
     world pose, ``register_match(t)`` the one started from the filter's match, each (world
     pose, fitness; the match's also whether the ICP check kept it) or None when the frame has
-    nothing to register. ``register_match`` is called only for frames that are not followed."""
+    nothing to register. ``register_match`` is called for frames that are not followed, and
+    for followed ones past ``relocalize_m`` of disagreement."""
     n = len(segments)
     pose = np.array(own_pose, dtype=float, copy=True)
     fitness = np.zeros(n)
@@ -106,11 +110,16 @@ def follow_drive(segments: np.ndarray, odometry: np.ndarray, own_pose: np.ndarra
                     off = math.hypot(reg[0][0] - own_pose[t][0], reg[0][1] - own_pose[t][1])
                     driven = math.hypot(*(odometry[t, :2] - odometry[t - 1, :2])) if t > 0 else 0.0
                     disagree_m = disagree_m + driven if off > spec.max_correction_m else 0.0
-                    if disagree_m <= spec.relocalize_m:
-                        pose[t], source[t], last = reg[0], FOLLOWED, t
-                        continue
-                    # Re-localize: the filter has disagreed too long; forget the followed pose.
-                    predicted, last, disagree_m = None, -1, 0.0
+                    if disagree_m > spec.relocalize_m:
+                        # Re-localize: the filter has disagreed too long; its match takes over
+                        # where it registers, kept by the ICP check, at least as well.
+                        match = register_match(t)
+                        if match is not None and match[2] and match[1] >= reg[1]:
+                            pose[t], fitness[t], source[t] = match[0], match[1], MATCH
+                            last, disagree_m = t, 0.0
+                            continue
+                    pose[t], source[t], last = reg[0], FOLLOWED, t
+                    continue
         reg = register_match(t)
         if reg is not None:
             fitness[t] = reg[1]
