@@ -11,8 +11,8 @@ compares, on one city's outputs (``scale/cities/<city>/`` after ``dvc checkout``
   fit among ``depth25d``'s first five places) replaces it when accepted and fitting better by
   more than ``--margin``.
 
-Prints per rule the MED, the median error, the frames more than 5 m off and the share within
-5 m of the registered poses:
+Prints per rule the MED, the median error and the first fix (``evaluate``'s), the frames more
+than 5 m off and the share within 5 m of the registered poses:
 
     python benchmarks/track_rerank_start.py --city scale/cities/streets10 [--margin 0] [--out FILE]
 """
@@ -33,6 +33,7 @@ import pandas as pd  # noqa: E402
 import streetloc.tracking.drive_tracking as drive_tracking  # noqa: E402
 from streetloc.config.params import load_params  # noqa: E402
 from streetloc.core.protocols import DriveFrames  # noqa: E402
+from streetloc.evaluation.tables import table_metrics  # noqa: E402
 from streetloc.imaging.image_files import read_index  # noqa: E402
 from streetloc.place.modes import ICP_TARGETS  # noqa: E402
 from streetloc.tracking.bayes_filter import TrackSpec  # noqa: E402
@@ -40,9 +41,12 @@ from streetloc.tracking.icp_follow import follow_drive  # noqa: E402
 
 
 def pose_errors(table: pd.DataFrame) -> dict[str, float]:
+    """The evaluate stage's MED, median and first fix of a tracked table, and how many of its
+    registered poses lie more than 5 m off (its ``recall1_5m`` is the filter's view's)."""
+    metrics = table_metrics(table)
     e = table["error_m"].to_numpy()
-    return {"med_m": round(float(e.mean()), 4), "median_m": round(float(np.median(e)), 4),
-            "frames_over_5m": int((e > 5).sum()), "within_5m": round(float((e <= 5).mean()), 4)}
+    return {**{k: metrics[k] for k in ("med_m", "median_m", "first_fix_m")},
+            "frames_over_5m": int((e > 5).sum()), "within_5m": round(float((e <= 5).mean()), 6)}
 
 
 def main() -> None:
