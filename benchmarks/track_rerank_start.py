@@ -5,7 +5,7 @@ match (prints JSON; not a test).
 (a segment's first frames, after a lost track: ``streetloc.tracking.icp_follow``). This
 compares, on one city's outputs (``scale/cities/<city>/`` after ``dvc checkout``, or ``.``):
 
-* ``pipeline``: the tracked table as the ``track`` stage makes it;
+* ``pipeline``: the tracked table the ``track`` stage wrote (``reports/tracked/depth25d_icp.csv``);
 * ``rerank_candidate``: the same, but wherever the match is registered, the frame's
   ``depth25d_rerank`` answer (``reports/queries/drives_depth25d_rerank.csv``: the best accepted
   fit among ``depth25d``'s first five places) replaces it when accepted and fitting better by
@@ -81,15 +81,17 @@ def main() -> None:
             return match
         return follow_drive(segments, odom, own_pose, register_at, better_match, follow_spec)
 
-    out = {"city": str(city), "queries": len(queries), "margin": args.margin}
-    for rule in ("pipeline", "rerank_candidate"):
-        drive_tracking.follow_drive = follow_drive if rule == "pipeline" else with_rerank
+    # The pipeline's rule: the track stage's own table, not registered again.
+    out = {"city": str(city), "queries": len(queries), "margin": args.margin,
+           "pipeline": pose_errors(pd.read_csv(city / "reports" / "tracked" / "depth25d_icp.csv"))}
+    drive_tracking.follow_drive = with_rerank
+    try:
         table = drive_tracking.tracked_icp_table(own, DriveFrames(db, raw / "map"),
                                                  DriveFrames(queries, raw / "query"), odometry, "depth",
                                                  sensors, targets, True, spec)
-        out[rule] = pose_errors(table)
-        print(json.dumps({rule: out[rule]}), flush=True)
-    drive_tracking.follow_drive = follow_drive
+    finally:
+        drive_tracking.follow_drive = follow_drive
+    out["rerank_candidate"] = pose_errors(table)
     print(json.dumps(out, indent=1))
     if args.out:
         args.out.write_text(json.dumps(out, indent=1) + "\n")
