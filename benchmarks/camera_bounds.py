@@ -72,7 +72,7 @@ from streetloc.config.params import Params, load_params  # noqa: E402
 from streetloc.core.io import write_rgb_png  # noqa: E402
 from streetloc.core.protocols import DriveFrames, labels_for, protocol_frames  # noqa: E402
 from streetloc.evaluation.tables import table_metrics  # noqa: E402
-from streetloc.icp.query_icp import register_at_matches  # noqa: E402
+from streetloc.icp.query_icp import register_at_matches, wrap_angles  # noqa: E402
 from streetloc.icp.registration import icp_spec  # noqa: E402
 from streetloc.imaging.frames import frame_images, image_specs, load_frame  # noqa: E402
 from streetloc.imaging.image_files import load_images, read_index  # noqa: E402
@@ -91,13 +91,18 @@ VARIANTS = {
 }
 
 
+def drives_frames(images: Path, p: Params) -> tuple[pd.DataFrame, str, pd.DataFrame, str]:
+    """The ``drives`` protocol's database and queries: (rows, drive, rows, drive)."""
+    return protocol_frames("drives", read_index(images, "map"), read_index(images, "query"),
+                           p.train.split_train_fraction, p.train.split_seed)
+
+
 def same_facing(queries: pd.DataFrame, db: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """Per query, the map frame nearest its true position and whether the query faces the
     map drive's way there (headings within 90°)."""
     _, nearest = cKDTree(db[["x", "y"]].to_numpy()).query(queries[["x", "y"]].to_numpy())
-    turn = queries["yaw"].to_numpy() - db["yaw"].to_numpy()[nearest]
-    turn = np.abs((turn + math.pi) % (2 * math.pi) - math.pi)
-    return nearest, turn < math.pi / 2
+    turn = wrap_angles(queries["yaw"].to_numpy() - db["yaw"].to_numpy()[nearest])
+    return nearest, np.abs(turn) < math.pi / 2
 
 
 PIXEL_BANDS = ((0, 0), (1, 20), (21, 74), (75, 224 * 224))
@@ -127,9 +132,7 @@ def visibility(city: Path) -> dict:
 
 def descriptor_variants(city: Path, p: Params, names: list[str]) -> dict:
     images = city / "data" / "images"
-    map_index, query_index = read_index(images, "map"), read_index(images, "query")
-    db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_index,
-                                                     p.train.split_train_fraction, p.train.split_seed)
+    db, db_drive, queries, q_drive = drives_frames(images, p)
     _, facing = same_facing(queries, db)
     out = {"queries": len(queries), "facing_map_way": round(float(facing.mean()), 6), "variants": {}}
     tp = p.train
@@ -177,9 +180,7 @@ def median_depth(depth_m: np.ndarray, k: int) -> np.ndarray:
 
 def denoised_queries(city: Path, p: Params, windows: list[int]) -> dict:
     raw, images = city / "data" / "raw", city / "data" / "images"
-    map_index, query_index = read_index(images, "map"), read_index(images, "query")
-    db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_index,
-                                                     p.train.split_train_fraction, p.train.split_seed)
+    db, db_drive, queries, q_drive = drives_frames(images, p)
     specs = image_specs(p.images, json.loads((raw / q_drive / "sensors.json").read_text()))
     model_file = model_path(city / "models", "drives", MODES["depth25d"].source)
     out = {"queries": len(queries), "model": str(model_file), "windows": {}}
@@ -201,9 +202,7 @@ def denoised_queries(city: Path, p: Params, windows: list[int]) -> dict:
 
 def icp_reach(city: Path, p: Params, n_queries: int, stride: int, threads: int) -> dict:
     raw, images = city / "data" / "raw", city / "data" / "images"
-    map_index, query_index = read_index(images, "map"), read_index(images, "query")
-    db, db_drive, queries, q_drive = protocol_frames("drives", map_index, query_index,
-                                                     p.train.split_train_fraction, p.train.split_seed)
+    db, db_drive, queries, q_drive = drives_frames(images, p)
     sensors = json.loads((raw / db_drive / "sensors.json").read_text())
     database, query = DriveFrames(db, raw / db_drive), DriveFrames(queries, raw / q_drive)
     spec = icp_spec("depth")
