@@ -52,3 +52,31 @@ def test_the_committed_pipeline_has_its_skipped_stages_named():
     # The city-size study (scale/dvc.yaml) is not re-run: its cities' inputs are DVC-cached.
     assert study and all(name.startswith("scale/dvc.yaml:") for name in study)
     assert not any(name.startswith("scale/") for name in names)
+
+
+def test_re_executed_stages_wait_for_the_stages_whose_outputs_they_read():
+    runs = check.order_runs([
+        check.StageRun("track", "t", ["reports/tracked", "reports/trajectories"], ["data/matches"]),
+        check.StageRun("evaluate", "e", ["reports/metrics.json"], ["reports/tracked", "data/matches"]),
+        check.StageRun("track_variant@fog", "f", ["reports/robustness_tracked/fog.json"],
+                       ["reports/tracked/lidar.csv"]),
+        check.StageRun("summary", "s", ["reports/robustness.json"], ["reports/robustness_tracked"]),
+    ])
+    assert [sorted(r.after) for r in runs] == [[], ["track"], ["track"], ["track_variant@fog"]]
+    started: list[str] = []
+
+    def run_one(run):
+        assert run.after <= set(started), f"{run.name} started before {run.after - set(started)}"
+        started.append(run.name)
+        return run.name != "evaluate"
+
+    failed = check.execute_in_dep_order(runs, 2, run_one)
+    assert failed == ["evaluate"] and set(started) == {"track", "evaluate", "track_variant@fog", "summary"}
+
+
+def test_a_failed_stage_keeps_its_dependants_from_starting():
+    runs = check.order_runs([check.StageRun("a", "a", ["x"], []), check.StageRun("b", "b", ["y"], ["x"]),
+                             check.StageRun("c", "c", ["z"], ["y"])])
+    started: list[str] = []
+    failed = check.execute_in_dep_order(runs, 2, lambda run: started.append(run.name) or False)
+    assert started == ["a"] and failed == ["a", "b", "c"]
