@@ -28,6 +28,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
@@ -84,13 +85,16 @@ def pipeline_stages(stages, repo_root: str = ".") -> list:
     return [s for s in stages if os.path.abspath(s.dvcfile.path) == root]
 
 
+@dataclass
 class StageRun:
-    """What re-executing one stage needs: its name, command, outputs, and the other
-    re-executed stages whose outputs it reads."""
+    """What re-executing one stage needs: its name, command, outputs and deps, and (from
+    :func:`order_runs`) the other re-executed stages whose outputs it reads."""
 
-    def __init__(self, name: str, cmd: str, outs: list[str], deps: list[str]):
-        self.name, self.cmd, self.outs, self.deps = name, cmd, outs, deps
-        self.after: set[str] = set()
+    name: str
+    cmd: str
+    outs: list[str]
+    deps: list[str]
+    after: set[str] = field(default_factory=set)
 
 
 def _inside(path: str, top: str) -> bool:
@@ -149,10 +153,11 @@ def rerun_committed_stages(jobs: int) -> list[str]:
     from dvc.repo import Repo
 
     with Repo() as repo:
-        stages = [s for s in pipeline_stages(repo.index.stages)
-                  if s.addressing in set(committed_output_stages(pipeline_stages(repo.index.stages)))]
+        pipeline = pipeline_stages(repo.index.stages)
+        committed_names = set(committed_output_stages(pipeline))
         runs = order_runs([StageRun(s.addressing, s.cmd, [str(o.def_path) for o in s.outs],
-                                    [str(d.def_path) for d in s.deps]) for s in stages])
+                                    [str(d.def_path) for d in s.deps])
+                           for s in pipeline if s.addressing in committed_names])
     names = [r.name for r in runs]
     print(f"re-executing the {len(names)} stages with committed outputs, {jobs} at a time: "
           f"{' '.join(names)}", flush=True)

@@ -1,10 +1,12 @@
 import importlib.util
+import sys
 
 from tests.conftest import ROOT
 
 spec = importlib.util.spec_from_file_location("check_reproduction",
                                               ROOT / "scripts" / "check_reproduction.py")
 check = importlib.util.module_from_spec(spec)
+sys.modules[spec.name] = check  # its dataclasses look their module up there
 spec.loader.exec_module(check)
 
 
